@@ -1,0 +1,67 @@
+"""Cost per 1 ms step of the core models and the direct engine's real-time factor.
+
+    python benchmarks/bench_core.py [--repeat N]
+
+Prints figures only; the targets (plant step <= 15 us, direct engine >= 50x real time) are
+compared in the same run, so a loaded machine shows up in all numbers at once.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import timeit
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from quadfmu.controller import RobustIDC  # noqa: E402
+from quadfmu.engine import simulate_direct  # noqa: E402
+from quadfmu.params import PlantParams  # noqa: E402
+from quadfmu.plant import Quadrotor  # noqa: E402
+from quadfmu.scenario import Scenario  # noqa: E402
+from quadfmu.wind import WindGenerator, default_scenario_wind  # noqa: E402
+
+
+def per_call_us(fn, number: int, repeat: int) -> float:
+    """Best of ``repeat`` timings of ``number`` calls, in microseconds per call."""
+    return min(timeit.repeat(fn, number=number, repeat=repeat)) / number * 1e6
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=5)
+    args = parser.parse_args()
+    n = 20_000
+    inputs = (360.0, 350.0, 345.0, 355.0, 3.0, 0.2, 0.0, 0.01, 0.1, 0.02)
+    stand = Quadrotor(PlantParams(p0=0.1, q0=0.2, r0=0.05))
+    free = Quadrotor(PlantParams(on_stand=False, Kdx=0.1, Kdy=0.1, Kdz=0.1, p0=0.1, q0=0.2))
+    ctrl = RobustIDC()
+    wind = WindGenerator(default_scenario_wind())
+    figures = {
+        "plant step, on stand (us)": per_call_us(lambda: stand.step(1e-3, inputs), n, args.repeat),
+        "plant step, free flight (us)": per_call_us(lambda: free.step(1e-3, inputs), n, args.repeat),
+        "plant outputs (us)": per_call_us(stand.outputs, n, args.repeat),
+        "controller compute (us)": per_call_us(
+            lambda: ctrl.compute(2.0, 0.001, 0.2, -0.001, 0.01, 0.1, 0.0), n, args.repeat),
+        "wind step (us)": per_call_us(lambda: wind.step(2.0, 1e-3), n, args.repeat),
+    }
+    walls = []
+    for _ in range(args.repeat):
+        t0 = time.perf_counter()
+        simulate_direct(Scenario())
+        walls.append(time.perf_counter() - t0)
+    wall = min(walls)
+    figures["direct engine, 10 s at 1 ms, wall (s)"] = wall
+    figures["direct engine, per step (us)"] = wall / 10_000 * 1e6
+    figures["direct engine, real-time factor (x)"] = 10.0 / wall
+    width = max(map(len, figures))
+    for name, value in figures.items():
+        print(f"{name:<{width}}  {value:10.3f}")
+    print(f"{'target: plant step <= 15 us':<{width}}  {'met' if figures['plant step, on stand (us)'] <= 15 else 'MISSED':>10}")
+    print(f"{'target: direct engine >= 50x':<{width}}  {'met' if 10.0 / wall >= 50 else 'MISSED':>10}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,141 @@
+"""Command line: ``quadfmu simulate``, ``quadfmu report``, ``quadfmu validate``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from quadfmu.errors import QuadFmuError, SimulationError
+from quadfmu.results import Result
+
+DEFAULT_SSP = Path("ssp") / "quadrotor.ssp"
+
+
+class ProgressBar:
+    """A one-line progress bar on stderr, shown only for runs that last a few seconds."""
+
+    def __init__(self, label: str, stream=None, delay: float = 2.0) -> None:
+        self.label = label
+        self.stream = stream if stream is not None else sys.stderr
+        self.start = time.perf_counter()
+        self.delay = delay
+        self.shown = False
+
+    def __call__(self, done: int, total: int) -> None:
+        elapsed = time.perf_counter() - self.start
+        if elapsed < self.delay and done < total:
+            return
+        if done >= total and not self.shown:
+            return
+        self.shown = True
+        width = 30
+        filled = int(width * done / max(total, 1))
+        self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (width - filled)}] "
+                          f"{100.0 * done / max(total, 1):5.1f}% {elapsed:6.1f} s")
+        if done >= total:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def _add_simulate(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("simulate", help="run the closed loop (default scenario: the seed's experiment)")
+    p.add_argument("ssp", nargs="?", default=None,
+                   help=f"system description (default: {DEFAULT_SSP}; not used by --engine direct)")
+    p.add_argument("--engine", choices=("fmpy", "direct"), default="fmpy",
+                   help="fmpy: the FMUs through the FMPy master; direct: the core models, no FMI")
+    p.add_argument("--stop-time", type=float, default=None, help="end of the run, s (default 10)")
+    p.add_argument("--step", type=float, default=None, help="communication step, s (default 0.001)")
+    p.add_argument("--param", action="append", default=[], metavar="COMP.NAME=VALUE",
+                   help="parameter override, e.g. controller.robust_mode=0 (repeatable)")
+    p.add_argument("--plant", default=None, metavar="FMU",
+                   help="use this plant FMU instead of the system's own (fmpy engine)")
+    p.add_argument("--algorithm", choices=("gauss-seidel", "jacobi"), default="gauss-seidel",
+                   help="co-simulation algorithm of the fmpy engine")
+    p.add_argument("--record", default=None, metavar="NAMES",
+                   help="comma-separated columns to record, e.g. plant.theta,controller.Omega1")
+    p.add_argument("--decimate", type=int, default=1, metavar="N",
+                   help="record every N-th communication point")
+    p.add_argument("--output", default="results.csv", help="CSV file to write (default results.csv)")
+    p.add_argument("--plot", default=None, metavar="PNG", help="also draw the run into this PNG")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from quadfmu.scenario import STEP, STOP_TIME, Scenario, parse_assignments
+
+    overrides = parse_assignments(args.param)
+    stop = args.stop_time if args.stop_time is not None else STOP_TIME
+    step = args.step if args.step is not None else STEP
+    progress = None if args.quiet else ProgressBar("simulating")
+    record = [n.strip() for n in args.record.split(",") if n.strip()] if args.record else None
+    started = time.perf_counter()
+    result: Result | None = None
+    failure: SimulationError | None = None
+    try:
+        if args.engine == "direct":
+            from quadfmu.engine import simulate_direct
+
+            if args.plant:
+                raise QuadFmuError("--plant needs the fmpy engine (the direct engine runs no FMU)")
+            if args.algorithm != "gauss-seidel":
+                raise QuadFmuError("the direct engine is Gauss-Seidel only; use --engine fmpy")
+            scenario = Scenario().with_overrides(overrides)
+            result = simulate_direct(scenario, stop_time=stop, step=step,
+                                     record_every=args.decimate, progress=progress)
+        else:
+            from quadfmu.master import simulate_system
+
+            ssp = args.ssp if args.ssp is not None else DEFAULT_SSP
+            result = simulate_system(ssp, stop_time=args.stop_time, step=args.step,
+                                     parameters=overrides, plant_fmu=args.plant,
+                                     algorithm=args.algorithm, record=record,
+                                     record_every=args.decimate, progress=progress)
+    except SimulationError as err:
+        failure = err
+        result = err.result if isinstance(err.result, Result) else None
+    if result is not None:
+        if record is not None and args.engine == "direct":
+            result = result.select(record)
+        out = result.write_csv(args.output)
+        if not args.quiet:
+            print(f"wrote {out} ({len(result)} rows, {len(result.names)} columns)"
+                  + (" -- partial, up to the failure" if failure else ""))
+        if args.plot and failure is None:
+            from quadfmu.plotting import plot_run
+
+            scenario = Scenario().with_overrides(overrides)
+            plot_run(result, args.plot, scenario=scenario)
+            if not args.quiet:
+                print(f"wrote {args.plot}")
+    if failure is not None:
+        raise failure
+    if not args.quiet and result is not None:
+        wall = time.perf_counter() - started
+        sim = result.rows[-1][0] - result.rows[0][0] if len(result) > 1 else 0.0
+        print(f"simulated {sim:g} s in {wall:.2f} s wall ({sim / wall:.0f}x real time, "
+              f"engine {args.engine})")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="quadfmu",
+        description="Robust inverse dynamics quadrotor attitude control as FMI 2.0 co-simulation")
+    sub = parser.add_subparsers(dest="command", required=True)
+    _add_simulate(sub)
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "simulate":
+            return _simulate(args)
+    except QuadFmuError as err:
+        print(f"quadfmu {args.command}: error: {err}", file=sys.stderr)
+        return 1
+    parser.error(f"unknown command {args.command}")
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,98 @@
+"""The direct engine: the closed loop over the core models, with no FMI in between.
+
+It is the reference that runs through the FMUs must reproduce, so it follows the
+co-simulation master's semantics exactly (Gauss-Seidel in the order wind, controller, plant,
+fixed communication step h, time t_k = t_0 + k h from an integer counter):
+
+* at t_k the wind generator and the controller sample: the controller reads the plant's
+  outputs at t_k; both hold their outputs over [t_k, t_k+1] (zero-order hold);
+* the plant integrates over [t_k, t_k+1] with those inputs held;
+* the row recorded at t_k+1 holds what an FMI master reads there: the plant's outputs at
+  t_k+1 and the held controller and wind outputs (computed at t_k). The row at t_0 holds
+  the values after initialization (everything computed at t_0).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+from quadfmu import controller as ctrl_mod
+from quadfmu import plant as plant_mod
+from quadfmu import wind as wind_mod
+from quadfmu.controller import RobustIDC
+from quadfmu.errors import ParameterError, QuadFmuError, SimulationError
+from quadfmu.plant import Quadrotor
+from quadfmu.results import Result
+from quadfmu.scenario import STEP, STOP_TIME, Scenario
+from quadfmu.wind import WindGenerator
+
+COLUMNS = (("time",)
+           + tuple(f"plant.{n}" for n in plant_mod.OUTPUT_NAMES)
+           + tuple(f"controller.{n}" for n in ctrl_mod.OUTPUT_NAMES)
+           + tuple(f"wind.{n}" for n in wind_mod.OUTPUT_NAMES))
+"""Columns of a direct-engine result, in order."""
+
+
+def step_count(start: float, stop: float, step: float) -> int:
+    """Number of communication steps from start to stop; refuses a stop time that is not
+    a whole number of steps away (to 1e-9 relative), since t_k = start + k step."""
+    if not (math.isfinite(step) and step > 0.0):
+        raise ParameterError(f"step size must be finite and > 0, got {step!r}")
+    if not (math.isfinite(stop) and math.isfinite(start) and stop > start):
+        raise ParameterError(f"stop time must be finite and after the start time {start!r}, got {stop!r}")
+    n = round((stop - start) / step)
+    if n < 1 or abs(n * step - (stop - start)) > 1e-9 * max(1.0, abs(stop - start)):
+        raise ParameterError(
+            f"stop time {stop!r} is not a whole number of {step!r} s steps after {start!r}")
+    return n
+
+
+def simulate_direct(scenario: Scenario | None = None, stop_time: float = STOP_TIME,
+                    step: float = STEP, start_time: float = 0.0, record_every: int = 1,
+                    progress: Callable[[int, int], None] | None = None) -> Result:
+    """Run the closed loop and return every ``record_every``-th communication point.
+
+    On an error inside the loop a :class:`SimulationError` is raised that names the
+    component and the time, with the rows computed so far in its ``result`` attribute."""
+    scenario = scenario if scenario is not None else Scenario()
+    if record_every < 1:
+        raise ParameterError(f"record_every must be >= 1, got {record_every!r}")
+    n = step_count(start_time, stop_time, step)
+    plant = Quadrotor(scenario.plant)
+    controller = RobustIDC(scenario.controller)
+    wind = WindGenerator(scenario.wind)
+    result = Result(COLUMNS, meta={"engine": "direct", "step": step, "stop_time": stop_time})
+    rows = result.rows
+
+    t = start_time
+    y_plant = plant.outputs()
+    y_ctrl = controller.compute(t, *y_plant[:6])
+    y_wind = wind.output(t)
+    rows.append((t,) + y_plant + y_ctrl + y_wind)
+    compute = controller.compute
+    wind_step = wind.step
+    plant_step = plant.step
+    plant_outputs = plant.outputs
+    stage = "wind"
+    try:
+        for k in range(n):
+            t = start_time + k * step
+            stage = "wind"
+            y_wind = wind_step(t, step)
+            stage = "controller"
+            y_ctrl = compute(t, y_plant[0], y_plant[1], y_plant[2], y_plant[3], y_plant[4],
+                             y_plant[5])
+            stage = "plant"
+            plant_step(step, (y_ctrl[0], y_ctrl[1], y_ctrl[2], y_ctrl[3]) + y_wind)
+            y_plant = plant_outputs()
+            if (k + 1) % record_every == 0:
+                rows.append((start_time + (k + 1) * step,) + y_plant + y_ctrl + y_wind)
+            if progress is not None and k % 1000 == 0:
+                progress(k, n)
+    except QuadFmuError as err:
+        raise SimulationError(
+            f"{stage} failed at t = {t!r} s (step {k}): {err}", result=result) from err
+    if progress is not None:
+        progress(n, n)
+    return result
