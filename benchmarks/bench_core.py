@@ -59,7 +59,8 @@ def main() -> None:
     width = max(map(len, figures))
     for name, value in figures.items():
         print(f"{name:<{width}}  {value:10.3f}")
-    print(f"{'target: plant step <= 15 us':<{width}}  {'met' if figures['plant step, on stand (us)'] <= 15 else 'MISSED':>10}")
+    plant_ok = figures["plant step, on stand (us)"] <= 15
+    print(f"{'target: plant step <= 15 us':<{width}}  {'met' if plant_ok else 'MISSED':>10}")
     print(f"{'target: direct engine >= 50x':<{width}}  {'met' if 10.0 / wall >= 50 else 'MISSED':>10}")
 
 

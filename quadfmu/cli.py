@@ -80,11 +80,10 @@ def _simulate(args: argparse.Namespace) -> int:
 
             if args.plant:
                 raise QuadFmuError("--plant needs the fmpy engine (the direct engine runs no FMU)")
-            if args.algorithm != "gauss-seidel":
-                raise QuadFmuError("the direct engine is Gauss-Seidel only; use --engine fmpy")
             scenario = Scenario().with_overrides(overrides)
             result = simulate_direct(scenario, stop_time=stop, step=step,
-                                     record_every=args.decimate, progress=progress)
+                                     record_every=args.decimate, progress=progress,
+                                     algorithm=args.algorithm)
         else:
             from quadfmu.master import simulate_system
 

@@ -35,6 +35,7 @@ class RhoBound:
 
     Q_M: float
     lam: float
+    omega_r_max: float
     norm_K: float
     x_max: float
     B_M: float
@@ -57,14 +58,21 @@ def _t_omega(phi: float, theta: float) -> np.ndarray:
 
 
 def rho_bound(scenario: Scenario | None = None, x_max: float = 0.05,
-              angle_margin: float = 0.05, rate_margin: float = 0.1, grid: int = 9) -> RhoBound:
+              angle_margin: float = 0.05, rate_margin: float = 0.1, grid: int = 9,
+              omega_r_max: float | None = None) -> RhoBound:
     """Evaluate eq. (35) for a scenario.
 
     The envelope: each angle within its reference range widened by ``angle_margin`` (rad),
     each Euler rate within the largest reference rate plus ``rate_margin`` (rad/s), and the
     tracking error ||x|| <= ``x_max``. The disturbance bound Psi adds the worst case of the
     wind-torque terms (noise at 3 sigma), the rotational drag at the largest rate, and the
-    gyroscopic torque at the largest |Omega_r| the mixer's limits allow."""
+    gyroscopic torque J_p |Omega_r| ||omega||.
+
+    |Omega_r| is an envelope assumption too. Near hover, Omega_r ~ tau_psi / (2 k Omega_h),
+    and by default tau_psi is sized for what the yaw channel must reject: the yaw wind torque,
+    the yaw drag and I_z times the yaw reference acceleration. The mixer's extreme,
+    2 (Omega_max - Omega_min), would be a bound no rho can meet: the gyroscopic torque would
+    then grow with the yaw command, and so with rho itself. ``omega_r_max`` overrides it."""
     sc = scenario if scenario is not None else Scenario()
     cp, pp, wp = sc.controller, sc.plant, sc.wind
     segs = [CubicSegment(getattr(cp, f"{a}_t0"), getattr(cp, f"{a}_t1"),
@@ -106,7 +114,12 @@ def rho_bound(scenario: Scenario | None = None, x_max: float = 0.05,
                            + abs(getattr(wp, f"tau_pulse_amp_{a}"))
                            + 3.0 * getattr(wp, f"tau_noise_std_{a}"))
     drag = np.array([pp.Kmx, pp.Kmy, pp.Kmz]) * rate_max
-    gyro = pp.Jp * 2.0 * (cp.Omega_max - cp.Omega_min) * omega_max_body
+    if omega_r_max is None:
+        hover = np.sqrt(cp.m * cp.g / (4.0 * cp.b))
+        yaw_torque = (wind_torque[2] + drag[2]
+                      + pp.Iz * float(np.max(np.abs(samples[:, 2, 2]))))
+        omega_r_max = yaw_torque / (2.0 * cp.k * hover)
+    gyro = pp.Jp * omega_r_max * omega_max_body
     psi_n = float(np.linalg.norm(wind_torque) + np.linalg.norm(drag) + gyro)
     gains = axis_gains(cp)
     norm_k = float(max(np.hypot(g.kp, g.kd) for g in gains))
@@ -114,5 +127,5 @@ def rho_bound(scenario: Scenario | None = None, x_max: float = 0.05,
         rho_min = float("inf")
     else:
         rho_min = (lam * q_m + lam * norm_k * x_max + b_m * phi_n + b_m * psi_n) / (1.0 - lam)
-    return RhoBound(Q_M=q_m, lam=lam, norm_K=norm_k, x_max=x_max, B_M=b_m, Phi=phi_n,
-                    Psi=psi_n, rho_min=rho_min)
+    return RhoBound(Q_M=q_m, lam=lam, omega_r_max=float(omega_r_max), norm_K=norm_k, x_max=x_max,
+                    B_M=b_m, Phi=phi_n, Psi=psi_n, rho_min=rho_min)

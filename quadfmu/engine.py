@@ -50,19 +50,29 @@ def step_count(start: float, stop: float, step: float) -> int:
 
 def simulate_direct(scenario: Scenario | None = None, stop_time: float = STOP_TIME,
                     step: float = STEP, start_time: float = 0.0, record_every: int = 1,
-                    progress: Callable[[int, int], None] | None = None) -> Result:
+                    progress: Callable[[int, int], None] | None = None,
+                    algorithm: str = "gauss-seidel") -> Result:
     """Run the closed loop and return every ``record_every``-th communication point.
+
+    ``algorithm`` "gauss-seidel" (default) is the order wind, controller, plant: the plant
+    integrates with the controller output computed at t_k. "jacobi" steps all three from
+    the values visible at t_k, so the plant integrates with the controller and wind outputs
+    of the previous step (those of initialization at k = 0), as a Jacobi master does.
 
     On an error inside the loop a :class:`SimulationError` is raised that names the
     component and the time, with the rows computed so far in its ``result`` attribute."""
     scenario = scenario if scenario is not None else Scenario()
     if record_every < 1:
         raise ParameterError(f"record_every must be >= 1, got {record_every!r}")
+    if algorithm not in ("gauss-seidel", "jacobi"):
+        raise ParameterError(f"algorithm must be gauss-seidel or jacobi, got {algorithm!r}")
+    jacobi = algorithm == "jacobi"
     n = step_count(start_time, stop_time, step)
     plant = Quadrotor(scenario.plant)
     controller = RobustIDC(scenario.controller)
     wind = WindGenerator(scenario.wind)
-    result = Result(COLUMNS, meta={"engine": "direct", "step": step, "stop_time": stop_time})
+    result = Result(COLUMNS, meta={"engine": "direct", "step": step, "stop_time": stop_time,
+                                   "algorithm": algorithm})
     rows = result.rows
 
     t = start_time
@@ -78,13 +88,17 @@ def simulate_direct(scenario: Scenario | None = None, stop_time: float = STOP_TI
     try:
         for k in range(n):
             t = start_time + k * step
+            held = (y_ctrl[0], y_ctrl[1], y_ctrl[2], y_ctrl[3]) + y_wind
             stage = "wind"
             y_wind = wind_step(t, step)
             stage = "controller"
             y_ctrl = compute(t, y_plant[0], y_plant[1], y_plant[2], y_plant[3], y_plant[4],
                              y_plant[5])
             stage = "plant"
-            plant_step(step, (y_ctrl[0], y_ctrl[1], y_ctrl[2], y_ctrl[3]) + y_wind)
+            if jacobi:
+                plant_step(step, held)
+            else:
+                plant_step(step, (y_ctrl[0], y_ctrl[1], y_ctrl[2], y_ctrl[3]) + y_wind)
             y_plant = plant_outputs()
             if (k + 1) % record_every == 0:
                 rows.append((start_time + (k + 1) * step,) + y_plant + y_ctrl + y_wind)

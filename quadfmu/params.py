@@ -147,7 +147,7 @@ class ControllerParams:
     """Weight of e_dot_i in T (-)."""
     robust_mode: int = 2
     """0: no robust term (u = 0); 1: switching law, eq. (33); 2: boundary layer, eq. (38)."""
-    rho: float = 30.0
+    rho: float = 20.0
     """Gain of the robust term (rad/s^2). Eq. (35) bounds it from below; see docs/design.md."""
     epsilon: float = 0.002
     """Boundary-layer thickness on ||z|| (rad/s), eq. (38)."""

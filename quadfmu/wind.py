@@ -507,6 +507,8 @@ class WindGenerator:
                 raise WindStateError(
                     f"state has {len(values)} filter values, expected 8"
                 )
+            if isinstance(rng_state, list):  # came through JSON (an FMU state): re-tuple it
+                rng_state = (rng_state[0], tuple(rng_state[1]), rng_state[2])
             self._rng.setstate(rng_state)  # type: ignore[arg-type]
         except WindStateError:
             raise

@@ -58,6 +58,21 @@ def test_boundary_layer_does_not_chatter_but_the_switching_law_does(metrics):
     assert metrics[1].chattering_index > 100 * metrics[2].chattering_index
 
 
+def test_the_default_design_also_holds_under_jacobi_exchange(metrics):
+    # Jacobi (libcosim, FMPy's container) adds one step of delay to every connection
+    sc = Scenario()
+    m = compute_metrics(simulate_direct(sc, algorithm="jacobi"), sc)
+    assert m.rms_theta_error <= 0.002 and m.max_abs_phi < 0.002 and m.max_abs_psi < 0.002
+    assert m.chattering_index <= 1.5 * metrics[0].chattering_index
+    assert m.saturation_share == 0.0
+    # while rho = 30, smooth under Gauss-Seidel, chatters against its limits under Jacobi
+    hot = sc.with_overrides({"controller.rho": 30})
+    gs = compute_metrics(simulate_direct(hot), hot)
+    jac = compute_metrics(simulate_direct(hot, algorithm="jacobi"), hot)
+    assert gs.chattering_index <= 1.5 * metrics[0].chattering_index
+    assert jac.chattering_index > 100 * metrics[0].chattering_index and jac.saturation_share > 0
+
+
 def test_default_rho_satisfies_the_bound_of_eq_35():
     bound = rho_bound()
     assert 0.0 < bound.lam < 1.0

@@ -1,0 +1,38 @@
+"""Build every FMU and the SSP: ``python build_fmus.py [--no-container]``.
+
+Writes fmus/QuadrotorPlant.fmu, fmus/RobustIDC.fmu, fmus/Wind.fmu, fmus/QuadrotorSystem.fmu
+(the closed loop as an FMPy container) and ssp/quadrotor.ssp (with its text files, for
+review, under ssp/quadrotor/). Building the same sources again gives the same bytes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from quadfmu.build import ROOT, build_all  # noqa: E402
+from quadfmu.errors import QuadFmuError  # noqa: E402
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--fmu-dir", type=Path, default=ROOT / "fmus")
+    parser.add_argument("--ssp-dir", type=Path, default=ROOT / "ssp")
+    parser.add_argument("--no-container", action="store_true", help="skip QuadrotorSystem.fmu")
+    args = parser.parse_args()
+    started = time.perf_counter()
+    try:
+        build_all(args.fmu_dir, args.ssp_dir, container=not args.no_container)
+    except QuadFmuError as err:
+        print(f"build_fmus.py: error: {err}", file=sys.stderr)
+        return 1
+    print(f"done in {time.perf_counter() - started:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,108 @@
+"""QuadrotorPlant.fmu: the 6-DOF quadrotor of the seed (eqs. 1-19), a thin adapter over
+:class:`quadfmu.plant.Quadrotor`. Signals follow docs/interface.md."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from quadfmu import plant
+from quadfmu.fmu import CoreSlave, Var, parameter_rows
+from quadfmu.params import PlantParams
+
+_P = PlantParams()
+_HOVER = math.sqrt(_P.m * _P.g / (4.0 * _P.b))
+
+_PARAMETERS = {
+    "m": ("tunable", "kg", "Mass"),
+    "g": ("tunable", "m/s2", "Gravity acceleration"),
+    "d": ("tunable", "m", "Arm length, centre of mass to rotor axis"),
+    "b": ("tunable", "N.s2/rad2", "Thrust coefficient, F_i = b Omega_i^2"),
+    "k": ("tunable", "N.m.s2/rad2", "Rotor drag-torque coefficient, tau_i = k Omega_i^2"),
+    "Jp": ("tunable", "kg.m2", "Rotor moment of inertia about its axis"),
+    "Ix": ("tunable", "kg.m2", "Body inertia about x_B"),
+    "Iy": ("tunable", "kg.m2", "Body inertia about y_B"),
+    "Iz": ("tunable", "kg.m2", "Body inertia about z_B"),
+    "Kdx": ("tunable", "N.s/m", "Translational drag along x_E, F_D = -K_D (v - W)"),
+    "Kdy": ("tunable", "N.s/m", "Translational drag along y_E"),
+    "Kdz": ("tunable", "N.s/m", "Translational drag along z_E"),
+    "Kmx": ("tunable", "N.m.s/rad", "Rotational drag on the roll rate, tau_D = -K_m Theta_dot"),
+    "Kmy": ("tunable", "N.m.s/rad", "Rotational drag on the pitch rate"),
+    "Kmz": ("tunable", "N.m.s/rad", "Rotational drag on the yaw rate"),
+    "on_stand": ("fixed", "", "True: centre of mass fixed (test stand, 3 DOF); false: 6 DOF"),
+    "max_step": ("fixed", "s", "Largest internal RK4 step; it divides the communication step"),
+    "phi0": ("fixed", "rad", "Initial roll angle"),
+    "theta0": ("fixed", "rad", "Initial pitch angle"),
+    "psi0": ("fixed", "rad", "Initial yaw angle"),
+    "p0": ("fixed", "rad/s", "Initial body roll rate"),
+    "q0": ("fixed", "rad/s", "Initial body pitch rate"),
+    "r0": ("fixed", "rad/s", "Initial body yaw rate"),
+    "x0": ("fixed", "m", "Initial north position"),
+    "y0": ("fixed", "m", "Initial east position"),
+    "z0": ("fixed", "m", "Initial down position"),
+    "vx0": ("fixed", "m/s", "Initial north velocity"),
+    "vy0": ("fixed", "m/s", "Initial east velocity"),
+    "vz0": ("fixed", "m/s", "Initial down velocity"),
+}
+
+VARIABLES = (
+    Var("Omega1", "input", "continuous", _HOVER, "rad/s", "Speed of rotor 1 (front, +x, counter-clockwise from above), >= 0"),
+    Var("Omega2", "input", "continuous", _HOVER, "rad/s", "Speed of rotor 2 (left, -y, clockwise from above), >= 0"),
+    Var("Omega3", "input", "continuous", _HOVER, "rad/s", "Speed of rotor 3 (rear, -x, counter-clockwise from above), >= 0"),
+    Var("Omega4", "input", "continuous", _HOVER, "rad/s", "Speed of rotor 4 (right, +y, clockwise from above), >= 0"),
+    Var("wind_x", "input", "continuous", 0.0, "m/s", "Wind velocity, north (NED)"),
+    Var("wind_y", "input", "continuous", 0.0, "m/s", "Wind velocity, east (NED)"),
+    Var("wind_z", "input", "continuous", 0.0, "m/s", "Wind velocity, down (NED)"),
+    Var("tau_wind_x", "input", "continuous", 0.0, "N.m", "Disturbance torque about x_B"),
+    Var("tau_wind_y", "input", "continuous", 0.0, "N.m", "Disturbance torque about y_B"),
+    Var("tau_wind_z", "input", "continuous", 0.0, "N.m", "Disturbance torque about z_B"),
+    Var("phi", "output", "continuous", None, "rad", "Roll angle (ZYX Euler)"),
+    Var("theta", "output", "continuous", None, "rad", "Pitch angle (ZYX Euler), positive nose up"),
+    Var("psi", "output", "continuous", None, "rad", "Yaw angle (ZYX Euler)"),
+    Var("phi_dot", "output", "continuous", None, "rad/s", "Roll angle rate, Theta_dot = T_theta omega"),
+    Var("theta_dot", "output", "continuous", None, "rad/s", "Pitch angle rate"),
+    Var("psi_dot", "output", "continuous", None, "rad/s", "Yaw angle rate"),
+    Var("p", "output", "continuous", None, "rad/s", "Body roll rate"),
+    Var("q", "output", "continuous", None, "rad/s", "Body pitch rate"),
+    Var("r", "output", "continuous", None, "rad/s", "Body yaw rate"),
+    Var("x", "output", "continuous", None, "m", "Position of the centre of mass, north"),
+    Var("y", "output", "continuous", None, "m", "Position of the centre of mass, east"),
+    Var("z", "output", "continuous", None, "m", "Position of the centre of mass, down"),
+    Var("vx", "output", "continuous", None, "m/s", "Velocity, north"),
+    Var("vy", "output", "continuous", None, "m/s", "Velocity, east"),
+    Var("vz", "output", "continuous", None, "m/s", "Velocity, down"),
+) + parameter_rows(_P, _PARAMETERS)
+
+
+class QuadrotorPlant(CoreSlave):
+    """Quadrotor rigid body, seed eqs. 1-19, quaternion attitude, fixed-step RK4."""
+
+    VARIABLES = VARIABLES
+    PARAMS = PlantParams
+    INPUTS = plant.INPUT_NAMES
+    OUTPUTS = plant.OUTPUT_NAMES
+    DESCRIPTION = ("6-DOF quadrotor (NED, ZYX Euler outputs, quaternion RK4) of 'Inverse dynamics "
+                   "control for a 3DOF quadrotor'; on_stand fixes the centre of mass")
+
+    def __init__(self, **kwargs: Any) -> None:
+        self.model: plant.Quadrotor | None = None
+        super().__init__(**kwargs)
+
+    def _configure(self, params: PlantParams, keep_state: bool) -> None:
+        state = self.model.get_state() if (keep_state and self.model is not None) else None
+        self.model = plant.Quadrotor(params)
+        if state is not None:
+            self.model.set_state(state)
+
+    def _initial_outputs(self, t: float, inputs: list[float]) -> tuple[float, ...]:
+        return self.model.outputs()
+
+    def _step(self, t: float, h: float, inputs: list[float]) -> tuple[float, ...]:
+        self.model.step(h, inputs)
+        return self.model.outputs()
+
+    def _core_state(self) -> Any:
+        return list(self.model.get_state())
+
+    def _restore_core_state(self, state: Any) -> None:
+        self.model.set_state(state)

@@ -1,0 +1,133 @@
+"""RobustIDC.fmu: the robust inverse dynamics attitude controller of the seed (eqs. 20-40),
+a thin adapter over :class:`quadfmu.controller.RobustIDC`. Signals follow docs/interface.md.
+
+At each communication point t_k it samples its inputs and holds its outputs, computed
+from them, over [t_k, t_k+1]. It has no state, so any communication step works."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from quadfmu import controller
+from quadfmu.fmu import CoreSlave, Var, parameter_rows
+from quadfmu.params import ControllerParams
+
+_P = ControllerParams()
+
+_PARAMETERS = {
+    "m": ("tunable", "kg", "Controller's mass estimate (hover thrust m g)"),
+    "g": ("tunable", "m/s2", "Controller's gravity estimate"),
+    "d": ("tunable", "m", "Controller's arm-length estimate (mixer)"),
+    "b": ("tunable", "N.s2/rad2", "Controller's thrust-coefficient estimate (mixer)"),
+    "k": ("tunable", "N.m.s2/rad2", "Controller's drag-torque-coefficient estimate (mixer)"),
+    "Ix": ("tunable", "kg.m2", "Controller's inertia estimate about x_B (M_hat = I_B, eq. 40)"),
+    "Iy": ("tunable", "kg.m2", "Controller's inertia estimate about y_B"),
+    "Iz": ("tunable", "kg.m2", "Controller's inertia estimate about z_B"),
+    "omega_phi": ("tunable", "rad/s", "Roll error natural frequency, K_p = omega^2 (eq. 23)"),
+    "omega_theta": ("tunable", "rad/s", "Pitch error natural frequency"),
+    "omega_psi": ("tunable", "rad/s", "Yaw error natural frequency"),
+    "zeta_phi": ("tunable", "1", "Roll error damping ratio, K_d = 2 zeta omega (eq. 23)"),
+    "zeta_theta": ("tunable", "1", "Pitch error damping ratio"),
+    "zeta_psi": ("tunable", "1", "Yaw error damping ratio"),
+    "T_e": ("tunable", "1", "Weight of e in T of the Lyapunov equation A^T P + P A = -T (eq. 32)"),
+    "T_edot": ("tunable", "1", "Weight of e_dot in T (eq. 32)"),
+    "robust_mode": ("tunable", "", "0: no robust term; 1: switching law (eq. 33); 2: boundary layer (eq. 38)"),
+    "rho": ("tunable", "rad/s2", "Robust gain rho (eqs. 33, 35, 38)"),
+    "epsilon": ("tunable", "1", "Boundary-layer thickness on ||z|| (eq. 38); z has the scaling of P, no unit"),
+    "exact_compensation": ("tunable", "", "False: M_hat = I_B, N_hat = 0 (eq. 40); true: exact M, N"),
+    "tilt_compensation": ("tunable", "", "True: thrust m g / (cos phi cos theta); false: m g"),
+    "Omega_min": ("tunable", "rad/s", "Lower rotor-speed limit of the mixer"),
+    "Omega_max": ("tunable", "rad/s", "Upper rotor-speed limit of the mixer"),
+    "phi_t0": ("tunable", "s", "Roll reference: start of the cubic segment"),
+    "phi_t1": ("tunable", "s", "Roll reference: end of the cubic segment"),
+    "phi_start": ("tunable", "rad", "Roll reference before phi_t0"),
+    "phi_end": ("tunable", "rad", "Roll reference after phi_t1"),
+    "theta_t0": ("tunable", "s", "Pitch reference: start of the cubic segment"),
+    "theta_t1": ("tunable", "s", "Pitch reference: end of the cubic segment"),
+    "theta_start": ("tunable", "rad", "Pitch reference before theta_t0"),
+    "theta_end": ("tunable", "rad", "Pitch reference after theta_t1"),
+    "psi_t0": ("tunable", "s", "Yaw reference: start of the cubic segment"),
+    "psi_t1": ("tunable", "s", "Yaw reference: end of the cubic segment"),
+    "psi_start": ("tunable", "rad", "Yaw reference before psi_t0"),
+    "psi_end": ("tunable", "rad", "Yaw reference after psi_t1"),
+}
+
+_OUTPUTS = {
+    "Omega1": ("rad/s", "Rotor 1 (front) speed command"),
+    "Omega2": ("rad/s", "Rotor 2 (left) speed command"),
+    "Omega3": ("rad/s", "Rotor 3 (rear) speed command"),
+    "Omega4": ("rad/s", "Rotor 4 (right) speed command"),
+    "phi_ref": ("rad", "Roll reference"),
+    "theta_ref": ("rad", "Pitch reference (third-order polynomial)"),
+    "psi_ref": ("rad", "Yaw reference"),
+    "phi_ref_dot": ("rad/s", "Roll reference rate"),
+    "theta_ref_dot": ("rad/s", "Pitch reference rate"),
+    "psi_ref_dot": ("rad/s", "Yaw reference rate"),
+    "e_phi": ("rad", "Roll error phi_ref - phi (eq. 24)"),
+    "e_theta": ("rad", "Pitch error theta_ref - theta"),
+    "e_psi": ("rad", "Yaw error psi_ref - psi"),
+    "e_phi_dot": ("rad/s", "Roll rate error"),
+    "e_theta_dot": ("rad/s", "Pitch rate error"),
+    "e_psi_dot": ("rad/s", "Yaw rate error"),
+    "tau_phi": ("N.m", "Commanded roll torque u_T (eq. 21), before saturation"),
+    "tau_theta": ("N.m", "Commanded pitch torque"),
+    "tau_psi": ("N.m", "Commanded yaw torque"),
+    "thrust": ("N", "Commanded total thrust"),
+    "u_phi": ("rad/s2", "Robust term u, roll (eqs. 33/38)"),
+    "u_theta": ("rad/s2", "Robust term u, pitch"),
+    "u_psi": ("rad/s2", "Robust term u, yaw"),
+    "z_phi": ("1", "z = B^T P x, roll: a e + b e_dot (eq. 37)"),
+    "z_theta": ("1", "z, pitch"),
+    "z_psi": ("1", "z, yaw"),
+    "z_norm": ("1", "||z||, compared with epsilon"),
+    "n_saturated": ("1", "Number of rotors at a mixer limit (0-4)"),
+}
+assert tuple(_OUTPUTS) == controller.OUTPUT_NAMES
+
+_CALCULATED = {
+    "a_phi": "Sliding-surface coefficient a, roll (eq. 37): P_12 of eq. (32)",
+    "a_theta": "Sliding-surface coefficient a, pitch",
+    "a_psi": "Sliding-surface coefficient a, yaw",
+    "b_phi": "Sliding-surface coefficient b, roll (eq. 37): P_22 of eq. (32)",
+    "b_theta": "Sliding-surface coefficient b, pitch",
+    "b_psi": "Sliding-surface coefficient b, yaw",
+}
+
+VARIABLES = (
+    Var("phi", "input", "continuous", 0.0, "rad", "Measured roll angle"),
+    Var("theta", "input", "continuous", 0.0, "rad", "Measured pitch angle"),
+    Var("psi", "input", "continuous", 0.0, "rad", "Measured yaw angle"),
+    Var("phi_dot", "input", "continuous", 0.0, "rad/s", "Measured roll angle rate"),
+    Var("theta_dot", "input", "continuous", 0.0, "rad/s", "Measured pitch angle rate"),
+    Var("psi_dot", "input", "continuous", 0.0, "rad/s", "Measured yaw angle rate"),
+) + tuple(Var(n, "output", "discrete", None, u, d) for n, (u, d) in _OUTPUTS.items()) + tuple(
+    Var(n, "calculatedParameter", "tunable", None, "1", d)
+    for n, d in _CALCULATED.items()
+) + parameter_rows(_P, _PARAMETERS)
+
+
+class RobustIDC(CoreSlave):
+    """Robust inverse dynamics attitude control with a boundary layer, seed eqs. 20-40."""
+
+    VARIABLES = VARIABLES
+    PARAMS = ControllerParams
+    INPUTS = controller.INPUT_NAMES
+    OUTPUTS = controller.OUTPUT_NAMES
+    DESCRIPTION = ("Robust inverse dynamics attitude controller (Lyapunov robust term, boundary "
+                   "layer) of 'Inverse dynamics control for a 3DOF quadrotor', with its mixer")
+
+    def __init__(self, **kwargs: Any) -> None:
+        self.law: controller.RobustIDC | None = None
+        super().__init__(**kwargs)
+
+    def _configure(self, params: ControllerParams, keep_state: bool) -> None:
+        self.law = controller.RobustIDC(params)
+
+    def _calculated(self) -> dict[str, float]:
+        return self.law.sliding_coefficients()
+
+    def _initial_outputs(self, t: float, inputs: list[float]) -> tuple[float, ...]:
+        return self.law.compute(t, *inputs)
+
+    def _step(self, t: float, h: float, inputs: list[float]) -> tuple[float, ...]:
+        return self.law.compute(t, *inputs)

@@ -1,0 +1,91 @@
+"""Wind.fmu: wind velocity (mean, 1-cosine gust, Dryden turbulence) and body-axis
+disturbance torques, a thin adapter over :class:`quadfmu.wind.WindGenerator`.
+
+Sample and hold: the outputs after doStep(t, h) are the values at t, held over [t, t + h]
+(the same rule as the controller's), and the random states then advance by h. All
+randomness comes from one generator seeded by ``seed``; the FMU state includes it."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from quadfmu import wind
+from quadfmu.fmu import CoreSlave, Var, parameter_rows
+
+_P = wind.default_scenario_wind()
+
+
+def _torque_rows(axis: str) -> dict[str, tuple[str, str, str]]:
+    a = axis
+    return {
+        f"tau_const_{a}": ("tunable", "N.m", f"Constant disturbance torque about {a}_B"),
+        f"tau_step_{a}": ("tunable", "N.m", f"Step torque about {a}_B, from tau_step_time_{a} on"),
+        f"tau_step_time_{a}": ("tunable", "s", f"Time of the {a} step"),
+        f"tau_sin_amp_{a}": ("tunable", "N.m", f"Amplitude of the {a} sinusoid"),
+        f"tau_sin_freq_{a}": ("tunable", "Hz", f"Frequency of the {a} sinusoid"),
+        f"tau_sin_phase_{a}": ("tunable", "rad", f"Phase of the {a} sinusoid"),
+        f"tau_pulse_amp_{a}": ("tunable", "N.m", f"Peak of the {a} 1-cosine pulse"),
+        f"tau_pulse_start_{a}": ("tunable", "s", f"Start of the {a} 1-cosine pulse"),
+        f"tau_pulse_length_{a}": ("tunable", "s", f"Duration of the {a} 1-cosine pulse"),
+        f"tau_noise_std_{a}": ("fixed", "N.m", f"Standard deviation of the {a} band-limited noise"),
+    }
+
+
+_PARAMETERS = {
+    "seed": ("fixed", "", "Seed of the one random generator of this FMU"),
+    "wind_mean_x": ("tunable", "m/s", "Mean wind, north"),
+    "wind_mean_y": ("tunable", "m/s", "Mean wind, east"),
+    "wind_mean_z": ("tunable", "m/s", "Mean wind, down"),
+    "gust_start": ("tunable", "s", "Start of the 1-cosine gust (MIL-F-8785C discrete gust)"),
+    "gust_length": ("tunable", "s", "Rise time of the gust"),
+    "gust_amp_x": ("tunable", "m/s", "Gust amplitude, north"),
+    "gust_amp_y": ("tunable", "m/s", "Gust amplitude, east"),
+    "gust_amp_z": ("tunable", "m/s", "Gust amplitude, down"),
+    "turbulence_w20": ("fixed", "m/s", "Wind speed at 20 ft for Dryden turbulence (0: none; 7.7: light)"),
+    "altitude": ("fixed", "m", "Altitude for the low-altitude Dryden forms (MIL-HDBK-1797)"),
+    "airspeed_floor": ("fixed", "m/s", "Lower bound of the airspeed V in L/V (hover)"),
+    **_torque_rows("x"), **_torque_rows("y"), **_torque_rows("z"),
+    "tau_noise_bandwidth": ("fixed", "Hz", "Corner frequency of the torque noise"),
+}
+
+VARIABLES = (
+    Var("wind_x", "output", "discrete", None, "m/s", "Wind velocity, north (NED)"),
+    Var("wind_y", "output", "discrete", None, "m/s", "Wind velocity, east (NED)"),
+    Var("wind_z", "output", "discrete", None, "m/s", "Wind velocity, down (NED)"),
+    Var("tau_wind_x", "output", "discrete", None, "N.m", "Disturbance torque about x_B"),
+    Var("tau_wind_y", "output", "discrete", None, "N.m", "Disturbance torque about y_B"),
+    Var("tau_wind_z", "output", "discrete", None, "N.m", "Disturbance torque about z_B"),
+) + parameter_rows(_P, _PARAMETERS)
+
+
+class Wind(CoreSlave):
+    """Wind and disturbance-torque generator (MIL-F-8785C gust, Dryden turbulence)."""
+
+    VARIABLES = VARIABLES
+    PARAMS = wind.WindParams
+    INPUTS = ()
+    OUTPUTS = wind.OUTPUT_NAMES
+    DESCRIPTION = ("Wind velocity (mean, 1-cosine gust, Dryden turbulence) and body-axis "
+                   "disturbance torques for the quadrotor FMUs")
+
+    def __init__(self, **kwargs: Any) -> None:
+        self.generator: wind.WindGenerator | None = None
+        super().__init__(**kwargs)
+
+    def _configure(self, params: wind.WindParams, keep_state: bool) -> None:
+        state = self.generator.get_state() if (keep_state and self.generator is not None) else None
+        self.generator = wind.WindGenerator(params)
+        if state is not None:
+            self.generator.set_state(state)
+
+    def _initial_outputs(self, t: float, inputs: list[float]) -> tuple[float, ...]:
+        return self.generator.output(t)
+
+    def _step(self, t: float, h: float, inputs: list[float]) -> tuple[float, ...]:
+        return self.generator.step(t, h)
+
+    def _core_state(self) -> Any:
+        return self.generator.get_state()
+
+    def _restore_core_state(self, state: Any) -> None:
+        self.generator.set_state(state)

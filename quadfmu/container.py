@@ -1,0 +1,140 @@
+"""``fmus/QuadrotorSystem.fmu``: the closed loop as one FMPy container FMU.
+
+With it, ``fmpy simulate fmus/QuadrotorSystem.fmu --output-interval 0.001`` flies the
+default scenario with nothing but FMPy. Note that ``fmpy simulate`` steps a co-simulation
+FMU at the output interval, not at ``--step-size``. The container steps its three FMUs at
+its fixed internal step of 1 ms and exchanges their signals between steps. That is a
+Jacobi-type exchange, so it matches ``quadfmu simulate --algorithm jacobi``.
+
+FMPy 0.3.32's container has three bugs that are worked around here:
+
+* ``write_configuration`` writes the FMI 2 type name ``Real`` into the connections, which
+  its runtime rejects. The connection variables are retyped ``Float64``.
+* The runtime reads container variable k at index k-1, so ``time`` must be the first
+  variable.
+* ``parallelDoStep=True`` aborts the process; it stays False.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import shutil
+import tempfile
+import uuid
+import zipfile
+from pathlib import Path
+
+from quadfmu.build import CONNECTIONS, FMUS, BuildError, fix_model_description, write_zip
+from quadfmu.fmu import Var
+from quadfmu.scenario import STEP, STOP_TIME
+
+_FMI3_TYPE = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
+
+EXPOSED_OUTPUTS = (
+    ("plant", "phi", "rad", "Roll angle"),
+    ("plant", "theta", "rad", "Pitch angle"),
+    ("plant", "psi", "rad", "Yaw angle"),
+    ("plant", "phi_dot", "rad/s", "Roll angle rate"),
+    ("plant", "theta_dot", "rad/s", "Pitch angle rate"),
+    ("plant", "psi_dot", "rad/s", "Yaw angle rate"),
+    ("controller", "phi_ref", "rad", "Roll reference"),
+    ("controller", "theta_ref", "rad", "Pitch reference"),
+    ("controller", "psi_ref", "rad", "Yaw reference"),
+    ("controller", "Omega1", "rad/s", "Rotor 1 (front) speed command"),
+    ("controller", "Omega2", "rad/s", "Rotor 2 (left) speed command"),
+    ("controller", "Omega3", "rad/s", "Rotor 3 (rear) speed command"),
+    ("controller", "Omega4", "rad/s", "Rotor 4 (right) speed command"),
+    ("controller", "u_theta", "rad/s2", "Robust term, pitch"),
+    ("controller", "z_norm", "1", "||z|| of the robust term"),
+    ("wind", "tau_wind_y", "N.m", "Disturbance torque about y_B"),
+)
+"""(component, variable, unit, description) of the container's outputs, named comp.variable."""
+
+EXPOSED_PARAMETERS = (
+    ("controller", "robust_mode", "", "0: none; 1: switching law (eq. 33); 2: boundary layer (eq. 38)"),
+    ("controller", "rho", "rad/s2", "Robust gain rho"),
+    ("controller", "epsilon", "1", "Boundary-layer thickness"),
+)
+"""Parameters of the components that the container exposes as its own, named comp.variable."""
+
+
+def build_container(fmus: dict[str, Path], target: Path, stop_time: float = STOP_TIME,
+                    step: float = STEP) -> Path:
+    """Write the container FMU of the closed loop from the three built FMUs."""
+    import attrs
+    from fmpy import read_model_description
+    from fmpy.container_fmu.cli import create_container_fmu
+    from fmpy.container_fmu.config import Component, Configuration, Connection
+    from fmpy.model_description import CoSimulation, DefaultExperiment, ModelDescription, ModelVariable
+
+    from quadfmu.build import load_component
+
+    components, variables = {}, {}
+    starts = {}
+    digest = hashlib.sha256(repr((EXPOSED_OUTPUTS, EXPOSED_PARAMETERS, stop_time, step)).encode())
+    for comp, model in FMUS.items():
+        path = Path(fmus[comp])
+        if not path.is_file():
+            raise BuildError(f"container: FMU of {comp} not found at {path}")
+        digest.update(path.read_bytes())
+        md = read_model_description(str(path))
+        components[comp] = Component(name=comp, filename=path, modelDescription=md)
+        variables[comp] = {v.name: v for v in md.modelVariables}
+        starts[comp] = {row.name: row.start for row in load_component(model).VARIABLES}
+
+    def retyped(v):
+        return attrs.evolve(v, type=_FMI3_TYPE.get(v.type, v.type))
+
+    time_var = ModelVariable(type="Real", variability="continuous", causality="independent",
+                             name="time", description="Simulation time")
+    table = [Var("time", "independent", "continuous", None, "s", "Simulation time")]
+    container_vars = [time_var]
+    mappings = {}
+    for comp, name, unit, desc in EXPOSED_PARAMETERS:
+        src = variables[comp][name]
+        start = starts[comp][name]
+        mv = ModelVariable(type=src.type, variability="tunable", causality="parameter",
+                           initial="exact", name=f"{comp}.{name}", start=str(start),
+                           description=desc)
+        container_vars.append(mv)
+        table.append(Var(mv.name, "parameter", "tunable", start, unit, desc))
+        mappings[mv] = [(components[comp], src)]
+    for comp, name, unit, desc in EXPOSED_OUTPUTS:
+        mv = ModelVariable(type="Real", variability="continuous", causality="output",
+                           initial="calculated", name=f"{comp}.{name}", description=desc)
+        container_vars.append(mv)
+        table.append(Var(mv.name, "output", "continuous", None, unit, desc))
+        mappings[mv] = [(components[comp], variables[comp][name])]
+    connections = [Connection(components[a], [retyped(variables[a][ac])],
+                              components[b], [retyped(variables[b][bc])])
+                   for a, ac, b, bc in CONNECTIONS]
+    # the runtime checks this token against its configuration: derive it from the content
+    token = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, digest.hexdigest())) + "}"
+    md = ModelDescription(
+        fmiVersion="2.0", modelName="QuadrotorSystem",
+        description="Closed loop of QuadrotorPlant, RobustIDC and Wind (FMPy container)",
+        instantiationToken=token,
+        defaultExperiment=DefaultExperiment(startTime="0", stopTime=repr(float(stop_time)),
+                                            stepSize=repr(float(step))),
+        coSimulation=CoSimulation(modelIdentifier="container_fmu", fixedInternalStepSize=step,
+                                  canHandleVariableCommunicationStepSize=True),
+        modelVariables=container_vars)
+    config = Configuration(parallelDoStep=False, modelDescription=md,
+                           components=list(components.values()), connections=connections,
+                           variableMappings=mappings)
+    target = Path(target)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    work = Path(tempfile.mkdtemp(prefix="quadfmu_container_"))
+    raw = work.parent / f"{work.name}.fmu"
+    try:
+        create_container_fmu(config, work, raw)
+        with zipfile.ZipFile(raw) as zin:
+            entries = {i.filename: zin.read(i.filename) for i in zin.infolist()
+                       if not i.is_dir() and not i.filename.endswith(".zip")}
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+        raw.unlink(missing_ok=True)
+    entries["modelDescription.xml"] = fix_model_description(
+        entries["modelDescription.xml"], table, stop_time, step, guid=token)
+    write_zip(target, entries)
+    return target

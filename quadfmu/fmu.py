@@ -1,0 +1,297 @@
+"""The PythonFMU adapter shared by the three FMUs in ``components/``.
+
+An FMU class declares its variables in one table, ``VARIABLES``: name, causality,
+variability, start, unit and description for each. Then it implements three methods over
+the core models: ``_configure`` (parameters -> core objects), ``_initial_outputs`` (the
+outputs at the start time, for initialization mode) and ``_step`` (one communication step).
+The adapter does the FMI bookkeeping:
+
+* All values live in one list indexed by value reference, which is also the table order. So
+  ``fmi2GetReal`` and ``fmi2SetReal`` are one list comprehension each. PythonFMU's default
+  path would be one Python call per value.
+* **Initialization mode.** Setting a parameter or an input marks the outputs stale, and the
+  next read recomputes them. A master can therefore propagate outputs to inputs before the
+  first step.
+* **Stepping.** Outputs change only in ``doStep``: there is no direct feedthrough, and the
+  model description says so. A change of a tunable parameter takes effect at the next step
+  and keeps the model's state. A fixed parameter cannot be changed after initialization.
+* **FMU state.** ``fmi2GetFMUstate`` saves every value and the core model's complete state:
+  integrator, random generator. ``fmi2SetFMUstate`` restores both.
+* **Errors** name the variable at fault. The adapter logs them as fmi2Error, then raises;
+  PythonFMU then returns fmi2Fatal and forwards the exception text to the importer's logger,
+  which shows it when logging is on.
+
+Only the standard library and PythonFMU are imported: this module runs inside the FMUs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, ClassVar, NamedTuple
+
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu.enums import Fmi2Status
+
+from quadfmu import __version__
+from quadfmu.errors import InputError, ParameterError, QuadFmuError
+
+_CAUSALITY = {"input": Fmi2Causality.input, "output": Fmi2Causality.output,
+              "parameter": Fmi2Causality.parameter,
+              "calculatedParameter": Fmi2Causality.calculatedParameter}
+_VARIABILITY = {"continuous": Fmi2Variability.continuous, "discrete": Fmi2Variability.discrete,
+                "fixed": Fmi2Variability.fixed, "tunable": Fmi2Variability.tunable}
+
+
+class Var(NamedTuple):
+    """One row of an FMU's variable table."""
+
+    name: str
+    causality: str
+    """input, output, parameter or calculatedParameter."""
+    variability: str
+    """continuous, discrete, fixed or tunable."""
+    start: float | int | bool | None
+    """Start value of inputs and parameters (None for outputs and calculated parameters);
+    its Python type sets the FMI type: float -> Real, int -> Integer, bool -> Boolean."""
+    unit: str
+    """Unit of a Real ('1' for dimensionless; '' for Integer and Boolean)."""
+    description: str
+
+    @property
+    def kind(self) -> str:
+        if isinstance(self.start, bool):
+            return "Boolean"
+        if isinstance(self.start, int):
+            return "Integer"
+        return "Real"
+
+
+def parameter_rows(params: object, specs: dict[str, tuple[str, str, str]]) -> tuple[Var, ...]:
+    """Table rows for every field of a parameter dataclass instance, in field order.
+
+    ``specs`` maps each field name to (variability, unit, description); the start is the
+    field's value, so the table and the core defaults cannot drift apart. A field without a
+    spec, or a spec without a field, raises :class:`ParameterError`."""
+    names = [f.name for f in dataclasses.fields(params)]  # type: ignore[arg-type]
+    missing = [n for n in names if n not in specs]
+    extra = [n for n in specs if n not in names]
+    if missing or extra:
+        raise ParameterError(f"{type(params).__name__}: no table row for {missing}, "
+                             f"rows for unknown fields {extra}")
+    return tuple(Var(n, "parameter", specs[n][0], getattr(params, n), specs[n][1], specs[n][2])
+                 for n in names)
+
+
+class CoreSlave(Fmi2Slave):
+    """Base class of the project's FMUs; see the module docstring."""
+
+    VARIABLES: ClassVar[tuple[Var, ...]] = ()
+    PARAMS: ClassVar[type] = object
+    """The core's parameter dataclass: every ``parameter`` row is one of its fields."""
+    INPUTS: ClassVar[tuple[str, ...]] = ()
+    """Input names, in the order ``_step`` takes them."""
+    OUTPUTS: ClassVar[tuple[str, ...]] = ()
+    """Output names, in the order ``_step`` and ``_initial_outputs`` return them."""
+    DESCRIPTION: ClassVar[str] = ""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self.author = "quadfmu contributors"
+        self.version = __version__
+        self.license = "MIT"
+        self.description = self.DESCRIPTION
+        table = self.VARIABLES
+        self._names = tuple(v.name for v in table)
+        self._vr = {v.name: i for i, v in enumerate(table)}
+        self._values: list[Any] = [v.start if v.start is not None else 0.0 for v in table]
+        self._kind_vrs = {k: frozenset(i for i, v in enumerate(table) if v.kind == k)
+                          for k in ("Real", "Integer", "Boolean")}
+        self._param_vrs = frozenset(i for i, v in enumerate(table) if v.causality == "parameter")
+        self._fixed_vrs = frozenset(i for i in self._param_vrs if table[i].variability == "fixed")
+        self._in_vrs = tuple(self._vr[n] for n in self.INPUTS)
+        self._out_vrs = tuple(self._vr[n] for n in self.OUTPUTS)
+        self._t_start = 0.0
+        self._initializing = True
+        self._params_dirty = True
+        self._stale = True
+        self.params: Any = None
+        for vr, v in enumerate(table):
+            cls = {"Real": Real, "Integer": Integer, "Boolean": Boolean}[v.kind]
+            self.register_variable(cls(
+                v.name, causality=_CAUSALITY[v.causality],
+                variability=_VARIABILITY[v.variability], description=v.description,
+                getter=lambda vr=vr: self._get(vr),
+                setter=None if v.causality in ("output", "calculatedParameter")
+                else (lambda x, vr=vr: self._set_one(vr, x))))
+
+    # -- subclass hooks ------------------------------------------------------------------
+    def _configure(self, params: Any, keep_state: bool) -> None:
+        """Build the core objects from ``params``; keep the dynamic state if asked."""
+        raise NotImplementedError
+
+    def _initial_outputs(self, t: float, inputs: list[float]) -> tuple[float, ...]:
+        """The outputs at the start time, before any step (initialization mode)."""
+        raise NotImplementedError
+
+    def _step(self, t: float, h: float, inputs: list[float]) -> tuple[float, ...]:
+        """Advance from t to t + h; return the outputs after the step."""
+        raise NotImplementedError
+
+    def _calculated(self) -> dict[str, float]:
+        """Values of calculated parameters, after ``_configure``."""
+        return {}
+
+    def _core_state(self) -> Any:
+        """The core's dynamic state, JSON-serialisable (None when it has none)."""
+        return None
+
+    def _restore_core_state(self, state: Any) -> None:
+        """Restore what :meth:`_core_state` returned (through JSON: tuples come back as lists)."""
+
+    # -- value access --------------------------------------------------------------------
+    def _get(self, vr: int) -> Any:
+        if self._stale:
+            self._refresh()
+        return self._values[vr]
+
+    def _set_one(self, vr: int, value: Any) -> None:
+        self._set_many((vr,), (value,))
+
+    def _set_many(self, vrs: Any, values: Any) -> None:
+        if not self._initializing and not self._fixed_vrs.isdisjoint(vrs):
+            name = self._names[next(i for i in vrs if i in self._fixed_vrs)]
+            raise ParameterError(f"{self.instance_name}: parameter {name} is fixed; it can only "
+                                 "be set before the end of initialization")
+        v = self._values
+        for vr, x in zip(vrs, values):
+            v[vr] = x
+        if self._initializing:
+            self._stale = True
+            if not self._param_vrs.isdisjoint(vrs):
+                self._params_dirty = True
+        elif not self._param_vrs.isdisjoint(vrs):
+            self._params_dirty = True
+
+    def _check_kind(self, kind: str, vrs: Any) -> None:
+        allowed = self._kind_vrs[kind]
+        if not allowed.issuperset(vrs):
+            bad = [self._names[i] if 0 <= i < len(self._names) else f"vr {i}"
+                   for i in vrs if i not in allowed]
+            raise TypeError(f"{self.instance_name}: {', '.join(bad)} is not of type {kind}")
+
+    def get_real(self, vrs: list[int]) -> list[float]:
+        self._check_kind("Real", vrs)
+        if self._stale:
+            self._refresh()
+        v = self._values
+        return [v[i] for i in vrs]
+
+    def set_real(self, vrs: list[int], values: list[float]) -> None:
+        self._check_kind("Real", vrs)
+        self._set_many(vrs, values)
+
+    def get_integer(self, vrs: list[int]) -> list[int]:
+        self._check_kind("Integer", vrs)
+        if self._stale:
+            self._refresh()
+        return [int(self._values[i]) for i in vrs]
+
+    def set_integer(self, vrs: list[int], values: list[int]) -> None:
+        self._check_kind("Integer", vrs)
+        self._set_many(vrs, [int(x) for x in values])
+
+    def get_boolean(self, vrs: list[int]) -> list[bool]:
+        self._check_kind("Boolean", vrs)
+        if self._stale:
+            self._refresh()
+        return [bool(self._values[i]) for i in vrs]
+
+    def set_boolean(self, vrs: list[int], values: list[bool]) -> None:
+        self._check_kind("Boolean", vrs)
+        self._set_many(vrs, [bool(x) for x in values])
+
+    # -- life cycle ----------------------------------------------------------------------
+    def _make_params(self) -> Any:
+        fields = {f.name for f in dataclasses.fields(self.PARAMS)}
+        kw = {self._names[i]: self._values[i] for i in self._param_vrs if self._names[i] in fields}
+        try:
+            return self.PARAMS(**kw)
+        except (ParameterError, ValueError, TypeError) as err:
+            self._fail(f"bad parameter: {err}")
+
+    def _apply_params(self, keep_state: bool) -> None:
+        self.params = self._make_params()
+        self._configure(self.params, keep_state)
+        for name, value in self._calculated().items():
+            self._values[self._vr[name]] = value
+        self._params_dirty = False
+
+    def _refresh(self) -> None:
+        """Bring parameters and (in initialization mode) the outputs up to date."""
+        if self._params_dirty:
+            self._apply_params(keep_state=not self._initializing)
+        if self._initializing:
+            inputs = self._inputs("initialization")
+            try:
+                outs = self._initial_outputs(self._t_start, inputs)
+            except QuadFmuError as err:
+                self._fail(f"initialization: {err}")
+            v = self._values
+            for vr, y in zip(self._out_vrs, outs):
+                v[vr] = y
+        self._stale = False
+
+    def _inputs(self, where: str) -> list[float]:
+        v = self._values
+        inputs = [float(v[i]) for i in self._in_vrs]
+        for name, x in zip(self.INPUTS, inputs):
+            if not math.isfinite(x):
+                self._fail(f"{where}: input {name} is not finite ({x!r})", InputError)
+        return inputs
+
+    def _fail(self, message: str, kind: type[QuadFmuError] = ParameterError) -> None:
+        """Log ``message`` as an error and raise it (PythonFMU answers fmi2Fatal and hands
+        the exception text to the importer's logger)."""
+        text = f"{self.instance_name}: {message}"
+        self.log(text, Fmi2Status.error)
+        raise kind(text)
+
+    def setup_experiment(self, start_time: float, stop_time: float | None = None,
+                         tolerance: float | None = None) -> None:
+        self._t_start = float(start_time)
+        self._stale = True
+
+    def enter_initialization_mode(self) -> None:
+        self._initializing = True
+        self._stale = True
+
+    def exit_initialization_mode(self) -> None:
+        self._refresh()
+        self._initializing = False
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        if self._params_dirty or self._stale:
+            self._refresh()
+        inputs = self._inputs(f"t = {current_time!r}")
+        try:
+            outs = self._step(current_time, step_size, inputs)
+        except QuadFmuError as err:
+            self._fail(f"t = {current_time!r}: {err}", type(err))
+        v = self._values
+        for vr, y in zip(self._out_vrs, outs):
+            v[vr] = y
+        return True
+
+    # -- FMU state -----------------------------------------------------------------------
+    def _get_fmu_state(self) -> dict[str, Any]:
+        return {"values": list(self._values), "core": self._core_state(),
+                "initializing": self._initializing, "t_start": self._t_start}
+
+    def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        self._values = list(state["values"])
+        self._initializing = bool(state["initializing"])
+        self._t_start = float(state["t_start"])
+        self._apply_params(keep_state=False)
+        self._restore_core_state(state["core"])
+        self._stale = self._initializing
