@@ -146,10 +146,12 @@ class RobustIDC:
         """One sample of the law at time t; returns the values of :data:`OUTPUT_NAMES`.
 
         A non-finite measurement raises :class:`InputError` naming it."""
-        meas = (phi, theta, psi, phi_dot, theta_dot, psi_dot)
-        for i, value in enumerate(meas):
-            if not math.isfinite(value):
-                raise InputError(f"controller input {INPUT_NAMES[i]} must be finite, got {value!r}")
+        if not math.isfinite(phi + theta + psi + phi_dot + theta_dot + psi_dot):
+            meas = (phi, theta, psi, phi_dot, theta_dot, psi_dot)
+            for i, value in enumerate(meas):  # slow path: name the input at fault
+                if not math.isfinite(value):
+                    raise InputError(
+                        f"controller input {INPUT_NAMES[i]} must be finite, got {value!r}")
         p = self.params
         gx, gy, gz = self.gains
         rx, drx, ddrx = self.references[0](t)

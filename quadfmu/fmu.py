@@ -83,6 +83,13 @@ def parameter_rows(params: object, specs: dict[str, tuple[str, str, str]]) -> tu
                  for n in names)
 
 
+def _as_slice(vrs: tuple[int, ...]) -> slice | None:
+    """``slice(a, b)`` if ``vrs`` is the run a, a+1, ..., b-1 (and not empty), else None."""
+    if vrs and list(vrs) == list(range(vrs[0], vrs[0] + len(vrs))):
+        return slice(vrs[0], vrs[0] + len(vrs))
+    return None
+
+
 class CoreSlave(Fmi2Slave):
     """Base class of the project's FMUs; see the module docstring."""
 
@@ -111,6 +118,15 @@ class CoreSlave(Fmi2Slave):
         self._fixed_vrs = frozenset(i for i in self._param_vrs if table[i].variability == "fixed")
         self._in_vrs = tuple(self._vr[n] for n in self.INPUTS)
         self._out_vrs = tuple(self._vr[n] for n in self.OUTPUTS)
+        # the tables list inputs and outputs as contiguous runs: then a slice moves them
+        self._in_slice = _as_slice(self._in_vrs)
+        self._out_slice = _as_slice(self._out_vrs)
+        real = self._kind_vrs["Real"]
+        # fast paths of get_real/set_real (only for contiguous runs of Reals)
+        self._in_list = list(self._in_vrs) if (
+            self._in_slice is not None and real.issuperset(self._in_vrs)) else None
+        self._out_list = list(self._out_vrs) if (
+            self._out_slice is not None and real.issuperset(self._out_vrs)) else None
         self._t_start = 0.0
         self._initializing = True
         self._params_dirty = True
@@ -181,13 +197,18 @@ class CoreSlave(Fmi2Slave):
             raise TypeError(f"{self.instance_name}: {', '.join(bad)} is not of type {kind}")
 
     def get_real(self, vrs: list[int]) -> list[float]:
-        self._check_kind("Real", vrs)
         if self._stale:
             self._refresh()
+        if vrs == self._out_list:  # the usual call of a master: every output, in order
+            return self._values[self._out_slice]
+        self._check_kind("Real", vrs)
         v = self._values
         return [v[i] for i in vrs]
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
+        if not self._initializing and vrs == self._in_list:  # every input, in order
+            self._values[self._in_slice] = values
+            return
         self._check_kind("Real", vrs)
         self._set_many(vrs, values)
 
@@ -232,7 +253,7 @@ class CoreSlave(Fmi2Slave):
         if self._params_dirty:
             self._apply_params(keep_state=not self._initializing)
         if self._initializing:
-            inputs = self._inputs("initialization")
+            inputs = self._inputs(None)
             try:
                 outs = self._initial_outputs(self._t_start, inputs)
             except QuadFmuError as err:
@@ -242,12 +263,15 @@ class CoreSlave(Fmi2Slave):
                 v[vr] = y
         self._stale = False
 
-    def _inputs(self, where: str) -> list[float]:
+    def _inputs(self, t: float | None) -> list[float]:
         v = self._values
-        inputs = [float(v[i]) for i in self._in_vrs]
-        for name, x in zip(self.INPUTS, inputs):
-            if not math.isfinite(x):
-                self._fail(f"{where}: input {name} is not finite ({x!r})", InputError)
+        cut = self._in_slice
+        inputs = v[cut] if cut is not None else [v[i] for i in self._in_vrs]
+        if not math.isfinite(sum(inputs)):  # one C-level pass; name the culprit only on failure
+            where = "initialization" if t is None else f"t = {t!r}"
+            for name, x in zip(self.INPUTS, inputs):
+                if not math.isfinite(x):
+                    self._fail(f"{where}: input {name} is not finite ({x!r})", InputError)
         return inputs
 
     def _fail(self, message: str, kind: type[QuadFmuError] = ParameterError) -> None:
@@ -273,14 +297,18 @@ class CoreSlave(Fmi2Slave):
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self._params_dirty or self._stale:
             self._refresh()
-        inputs = self._inputs(f"t = {current_time!r}")
+        inputs = self._inputs(current_time)
         try:
             outs = self._step(current_time, step_size, inputs)
         except QuadFmuError as err:
             self._fail(f"t = {current_time!r}: {err}", type(err))
-        v = self._values
-        for vr, y in zip(self._out_vrs, outs):
-            v[vr] = y
+        cut = self._out_slice
+        if cut is not None:
+            self._values[cut] = outs
+        else:
+            v = self._values
+            for vr, y in zip(self._out_vrs, outs):
+                v[vr] = y
         return True
 
     # -- FMU state -----------------------------------------------------------------------

@@ -159,10 +159,11 @@ class Quadrotor:
 
         ``inputs`` follow :data:`INPUT_NAMES`. A non-finite input, or a negative rotor speed,
         raises :class:`InputError` naming it, before the state changes."""
-        for i, value in enumerate(inputs):
-            if not math.isfinite(value) or (i < 4 and value < 0.0):
-                kind = "finite" if not math.isfinite(value) else ">= 0"
-                raise InputError(f"plant input {INPUT_NAMES[i]} must be {kind}, got {value!r}")
+        if not math.isfinite(sum(inputs)) or min(inputs[0], inputs[1], inputs[2], inputs[3]) < 0.0:
+            for i, value in enumerate(inputs):  # slow path: name the input at fault
+                if not math.isfinite(value) or (i < 4 and value < 0.0):
+                    kind = "finite" if not math.isfinite(value) else ">= 0"
+                    raise InputError(f"plant input {INPUT_NAMES[i]} must be {kind}, got {value!r}")
         plan = self._substeps_for.get(h)
         if plan is None:
             if not (h > 0.0 and math.isfinite(h)):

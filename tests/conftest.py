@@ -1,0 +1,36 @@
+"""Shared fixtures: the FMUs, the SSP and the container, built once per test session."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="session")
+def built(tmp_path_factory):
+    """``quadfmu.build.build_all`` into a temporary folder (the repo's fmus/ is left alone)."""
+    from quadfmu.build import build_all
+
+    base = tmp_path_factory.mktemp("built")
+    return build_all(base / "fmus", base / "ssp", container=True, log=lambda *_: None)
+
+
+def _load(name: str, path: Path):
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="session")
+def euler_plants(tmp_path_factory):
+    """The independently written EulerPlant FMU in each of its variants: {variant: path}."""
+    mod = _load("quadfmu_tests_thirdparty_build", ROOT / "tests" / "interop" / "thirdparty" / "build.py")
+    base = tmp_path_factory.mktemp("euler")
+    return {v: mod.build_euler_plant(base, variant=v) for v in mod.VARIANTS}

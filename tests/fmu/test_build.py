@@ -1,0 +1,138 @@
+"""The build: valid, complete model descriptions, the SSP in both dialects, reproducible bytes."""
+
+from __future__ import annotations
+
+import dataclasses
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+from fmpy import read_model_description
+from fmpy.ssp.ssd import read_ssd
+from fmpy.validation import validate_fmu
+from lxml import etree
+
+from quadfmu.build import CONNECTIONS, RUNTIME_MODULES, build_all
+from quadfmu.controller import RobustIDC
+from quadfmu.params import ControllerParams, PlantParams
+from quadfmu.wind import default_scenario_wind
+
+ROOT = Path(__file__).resolve().parents[2]
+DEFAULTS = {"plant": PlantParams(), "controller": ControllerParams(), "wind": default_scenario_wind()}
+
+
+def test_every_fmu_passes_fmpy_validate(built):
+    for path in list(built.fmus.values()) + [built.container]:
+        assert validate_fmu(str(path)) == [], path.name
+    out = subprocess.run([str(Path(sys.executable).parent / "fmpy"), "validate",
+                          str(built.fmus["plant"])], capture_output=True, text=True)
+    assert "No problems found" in out.stdout
+
+
+@pytest.mark.parametrize("component", ["plant", "controller", "wind"])
+def test_model_description_is_complete(built, component):
+    md = read_model_description(str(built.fmus[component]))
+    assert md.fmiVersion == "2.0" and md.coSimulation is not None
+    cs = md.coSimulation
+    assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate
+    assert cs.canHandleVariableCommunicationStepSize
+    exp = md.defaultExperiment
+    assert (float(exp.startTime), float(exp.stopTime), float(exp.stepSize)) == (0.0, 10.0, 0.001)
+    units = {u.name for u in md.unitDefinitions}
+    for v in md.modelVariables:
+        assert v.description, v.name
+        if v.type == "Real":
+            assert v.unit and v.unit in units, v.name
+    outputs = [v for v in md.modelVariables if v.causality == "output"]
+    assert {u.variable.name for u in md.initialUnknowns} >= {v.name for v in outputs}
+    assert all(u.dependencies == [] for u in md.outputs)  # no direct feedthrough
+    # every parameter of the core is a parameter of the FMU, with the core's default
+    params = {v.name: v for v in md.modelVariables if v.causality == "parameter"}
+    core = DEFAULTS[component]
+    assert set(params) == {f.name for f in dataclasses.fields(core)}
+    for f in dataclasses.fields(core):
+        value = getattr(core, f.name)
+        v = params[f.name]
+        expected_type = {bool: "Boolean", int: "Integer", float: "Real"}[type(value)]
+        assert v.type == expected_type, f.name
+        start = {"Boolean": lambda s: s in ("true", "1", True), "Integer": int,
+                 "Real": float}[v.type](v.start)
+        assert start == value, f.name
+
+
+def test_controller_exposes_its_analysis_signals_and_sliding_coefficients(built):
+    md = read_model_description(str(built.fmus["controller"]))
+    names = {v.name: v for v in md.modelVariables}
+    for n in ("phi_ref", "theta_ref", "psi_ref", "theta_ref_dot", "e_theta", "e_theta_dot",
+              "tau_theta", "u_theta", "z_norm", "Omega1"):
+        assert names[n].causality == "output", n
+    for n in ("a_phi", "a_theta", "a_psi", "b_phi", "b_theta", "b_psi"):
+        assert names[n].causality == "calculatedParameter", n
+    assert names["robust_mode"].type == "Integer"
+    assert names["exact_compensation"].type == "Boolean"
+    assert {"rho", "epsilon"} <= set(names)
+
+
+def test_fmus_bundle_only_the_runtime_part_of_the_package(built):
+    with zipfile.ZipFile(built.fmus["plant"]) as zf:
+        names = zf.namelist()
+    bundled = sorted(n.split("/")[-1][:-3] for n in names if n.startswith("resources/quadfmu/"))
+    assert bundled == sorted(RUNTIME_MODULES)
+    assert "resources/QuadrotorPlant.py" in names
+    assert any(n.startswith("binaries/linux64/") for n in names)
+
+
+def test_build_is_idempotent_and_reproducible(built, tmp_path):
+    again = build_all(tmp_path / "fmus", tmp_path / "ssp", container=True, log=lambda *_: None)
+    for comp, path in built.fmus.items():
+        assert path.read_bytes() == again.fmus[comp].read_bytes(), comp
+    assert built.ssp.read_bytes() == again.ssp.read_bytes()
+    assert built.container.read_bytes() == again.container.read_bytes()
+
+
+def test_ssp_validates_and_is_in_the_libcosim_dialect(built):
+    ssd = read_ssd(str(built.ssp), validate=True)  # FMPy's bundled SSP 1.0 schemas
+    assert [e.name for e in ssd.system.elements] == ["plant", "controller", "wind"]
+    got = {(c.startElement, c.startConnector, c.endElement, c.endConnector)
+           for c in ssd.system.connections}
+    assert got == set(CONNECTIONS) and len(got) == 16
+    for el in ssd.system.elements:
+        params = el.parameterBindings[0].parameterValues[0].parameters
+        assert {p.name for p in params} == {f.name for f in dataclasses.fields(DEFAULTS[el.name])}
+    with zipfile.ZipFile(built.ssp) as zf:
+        raw = zf.read("SystemStructure.ssd")
+        assert {"resources/QuadrotorPlant.fmu", "resources/RobustIDC.fmu",
+                "resources/Wind.fmu", "resources/plant.ssv"} <= set(zf.namelist())
+    text = raw.decode()
+    assert text.count("<ssd:SystemStructureDescription") == 1  # literal prefixes
+    root = etree.fromstring(raw)
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+          "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+          "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations"}
+    connectors = root.findall(".//ssd:Connector", ns)
+    assert connectors and all(c.find("ssc:Real", ns) is not None for c in connectors)
+    algo = root.find(".//osp:FixedStepAlgorithm", ns)
+    assert float(algo.get("baseStepSize")) == 0.001
+
+
+def test_committed_system_description_matches_the_build(built):
+    # ssp/quadrotor/ holds the SSD and .ssv text for review; it must be what the build writes
+    with zipfile.ZipFile(built.ssp) as zf:
+        for name in ("SystemStructure.ssd", "resources/plant.ssv", "resources/controller.ssv",
+                     "resources/wind.ssv"):
+            committed = ROOT / "ssp" / "quadrotor" / name
+            assert committed.read_bytes() == zf.read(name), f"{committed} is stale: run build_fmus.py"
+
+
+def test_calculated_sliding_coefficients_come_from_the_parameters(built):
+    from fmpy import simulate_fmu
+
+    res = simulate_fmu(str(built.fmus["controller"]), stop_time=0.002, output_interval=0.001,
+                       start_values={"omega_theta": 5.0, "zeta_theta": 0.8},
+                       output=["a_theta", "b_theta", "a_phi"])
+    law = RobustIDC(ControllerParams(omega_theta=5.0, zeta_theta=0.8)).sliding_coefficients()
+    assert res["a_theta"][-1] == pytest.approx(law["a_theta"], rel=1e-12)
+    assert res["b_theta"][-1] == pytest.approx(law["b_theta"], rel=1e-12)
+    assert res["a_phi"][-1] == pytest.approx(1 / 98, rel=1e-12)
