@@ -658,3 +658,115 @@ class _FmiCallError(Exception):
         super().__init__(call)
         self.call = call
         self.status = status
+
+
+def simulate_open_loop(fmu: str | Path, inputs: Callable[[float], Mapping[str, float]],
+                       stop_time: float, step: float, parameters: Mapping[str, Any] | None = None,
+                       name: str = "plant", record: Iterable[str] | None = None,
+                       start_time: float = 0.0, skip_missing_parameters: bool = False,
+                       logger: Callable[[Message], None] | None = None) -> Result:
+    """Run one FMU with its inputs given by ``inputs(t) -> {name: value}``, sampled at each
+    communication point t_k and held over the step (the master's semantics).
+
+    Columns are ``<name>.<output>`` for every Real output (or those in ``record``).
+    ``parameters`` maps variable names (no component prefix) to values; with
+    ``skip_missing_parameters`` names the FMU lacks are skipped and listed in
+    ``result.meta["skipped_parameters"]``, otherwise refused."""
+    from quadfmu.engine import step_count
+
+    global _active_logger
+    n_steps = step_count(start_time, stop_time, step)
+    messages: list[Message] = []
+
+    def on_message(msg: Message) -> None:
+        messages.append(msg)
+        if logger is not None:
+            logger(msg)
+        elif msg.status != "ok":
+            print(str(msg), file=sys.stderr)
+
+    workdir = Path(tempfile.mkdtemp(prefix="quadfmu_open_"))
+    comp: _Component | None = None
+    result: Result | None = None
+    _active_logger = on_message
+    try:
+        path = Path(fmu)
+        if not path.is_file():
+            raise SspError(f"FMU {path} does not exist")
+        comp = _Component(ComponentSpec(name, path), workdir)
+        first = inputs(start_time)
+        in_names = list(first)
+        for n in in_names:
+            v = comp.var.get(n)
+            if v is None or v.causality != "input" or v.type != "Real":
+                raise SspError(f"{name}: {path.name} has no Real input {n!r}")
+        outs = [v.name for v in comp.md.modelVariables if v.causality == "output" and v.type == "Real"]
+        if record is not None:
+            wanted = list(record)
+            missing = [r for r in wanted if r not in outs]
+            if missing:
+                raise ParameterError(f"{name}: cannot record {', '.join(missing)}: not a Real output")
+            outs = wanted
+        comp.buffers(outs, in_names)
+        values, skipped = {}, []
+        for key, text in (parameters or {}).items():
+            v = comp.var.get(key)
+            if v is None or v.causality not in ("parameter", "input"):
+                if skip_missing_parameters:
+                    skipped.append(key)
+                    continue
+                known = sorted(x.name for x in comp.md.modelVariables if x.causality == "parameter")
+                raise ParameterError(f"unknown parameter {key!r} of {path.name}; known: {', '.join(known)}")
+            values[key] = _typed(v.type, text, f"{name}.{key}")
+        result = Result(["time"] + [f"{name}.{o}" for o in outs],
+                        meta={"engine": "fmpy-open-loop", "fmu": str(path), "log": messages,
+                              "skipped_parameters": skipped})
+        slave = None
+        call, t = "fmi2Instantiate", start_time
+        try:
+            comp.instantiate()
+            slave = comp.slave
+            call = "fmi2Set* (parameters)"
+            for key, value in values.items():
+                comp.set_value(key, value)
+            call = "fmi2SetupExperiment"
+            slave.setupExperiment(startTime=start_time)
+            call = "fmi2EnterInitializationMode"
+            slave.enterInitializationMode()
+            comp.initialized = True
+            call = "fmi2SetReal (initialization)"
+            comp.in_vals[:] = [float(first[n]) for n in in_names]
+            slave.fmi2SetReal(slave.component, comp.in_vrs, comp.n_in, comp.in_vals)
+            call = "fmi2ExitInitializationMode"
+            slave.exitInitializationMode()
+            call = "fmi2GetReal"
+            slave.fmi2GetReal(slave.component, comp.out_vrs, comp.n_out, comp.out_vals)
+            _check_finite(comp, t)
+            result.rows.append((start_time,) + tuple(comp.out_vals[:]))
+            for k in range(n_steps):
+                t = start_time + k * step
+                u = inputs(t)
+                call = "fmi2SetReal"
+                comp.in_vals[:] = [float(u[n]) for n in in_names]
+                slave.fmi2SetReal(slave.component, comp.in_vrs, comp.n_in, comp.in_vals)
+                call = "fmi2DoStep"
+                slave.fmi2DoStep(slave.component, t, step, 1)
+                call = "fmi2GetReal"
+                slave.fmi2GetReal(slave.component, comp.out_vrs, comp.n_out, comp.out_vals)
+                vals = comp.out_vals[:]
+                if not math.isfinite(sum(vals)):
+                    _check_finite(comp, t + step)
+                result.rows.append((start_time + (k + 1) * step,) + tuple(vals))
+        except SimulationError as err:
+            comp.failed = True
+            err.result = result
+            raise
+        except Exception as err:
+            comp.failed = True
+            raise SimulationError(_describe(comp, call, t, err, messages), result=result) from None
+    finally:
+        if comp is not None:
+            comp.close()
+        _active_logger = None
+        shutil.rmtree(workdir, ignore_errors=True)
+    return result
