@@ -14,7 +14,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from quadfmu.build import ROOT, build_all  # noqa: E402
+from quadfmu.build import ROOT, build_all, interface_markdown  # noqa: E402
 from quadfmu.errors import QuadFmuError  # noqa: E402
 
 
@@ -27,6 +27,11 @@ def main() -> int:
     started = time.perf_counter()
     try:
         build_all(args.fmu_dir, args.ssp_dir, container=not args.no_container)
+        contract = ROOT.parent / "shared" / "INTERFACE.md"
+        if contract.is_file():  # the reference contract, beside the repository
+            doc = ROOT / "docs" / "interface.md"
+            doc.write_text(interface_markdown(contract.read_text()))
+            print(f"wrote {doc}")
     except QuadFmuError as err:
         print(f"build_fmus.py: error: {err}", file=sys.stderr)
         return 1
