@@ -275,6 +275,8 @@ class _Component:
                 # PythonFMU library may still own Python objects (a profiler's references to
                 # its functions crashed the interpreter at exit that way); it stays loaded.
                 self.slave.fmi2FreeInstance(self.slave.component)
+                # and release PythonFMU's interpreter handle now (see release_pythonfmu_libraries)
+                getattr(self.slave.dll, "finalizePythonInterpreter", lambda: None)()
             except Exception:  # noqa: S110
                 pass
             self.instantiated = False
@@ -282,6 +284,7 @@ class _Component:
 
 _active_logger: Callable[[Message], None] | None = None
 _callbacks_singleton: Any = None
+_logger_thunk: Any = None
 
 
 def _dispatch(component: Any, instance: bytes, status: int, category: bytes, message: bytes) -> None:
@@ -299,32 +302,68 @@ def _dispatch(component: Any, instance: bytes, status: int, category: bytes, mes
 def _shared_callbacks() -> Any:
     """One callback structure for every FMU this process instantiates, kept for its lifetime.
 
-    FMPy's native logger proxy (which formats the variadic message) keeps a single global
-    pointer to the Python logger registered last. A structure per instance would leave
-    that pointer dangling once the instance is gone. Messages are routed by instance name
-    to the run under way (``_active_logger``)."""
-    global _callbacks_singleton
+    FMPy's native logger proxy formats the variadic message, and keeps a single global pointer
+    to the Python logger registered last. So a structure per instance would leave that pointer
+    dangling once the instance is gone. It is re-registered on every call, because anything else
+    in the process (``fmpy.simulate_fmu(logger=...)``) may have pointed the proxy elsewhere
+    meanwhile. Messages are routed by instance name to the run under way (``_active_logger``)."""
+    global _callbacks_singleton, _logger_thunk
+    from fmpy.fmi2 import fmi2CallbackLoggerTYPE
+
     if _callbacks_singleton is None:
         from fmpy.fmi1 import calloc, free
         from fmpy.fmi2 import (
             fmi2CallbackAllocateMemoryTYPE,
             fmi2CallbackFreeMemoryTYPE,
             fmi2CallbackFunctions,
-            fmi2CallbackLoggerTYPE,
         )
 
         callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(_dispatch)
         callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(ctypes.byref(callbacks))
-        except Exception:  # noqa: S110 - without the proxy, messages arrive unformatted
-            pass
+        _logger_thunk = fmi2CallbackLoggerTYPE(_dispatch)
         _callbacks_singleton = callbacks
+    # addLoggerProxy stores the logger it finds and puts itself in its place: hand it ours
+    _callbacks_singleton.logger = _logger_thunk
+    try:
+        from fmpy.logging import addLoggerProxy
+
+        addLoggerProxy(ctypes.byref(_callbacks_singleton))
+    except Exception:  # noqa: S110 - without the proxy, messages arrive unformatted
+        pass
     return _callbacks_singleton
+
+
+def release_pythonfmu_libraries() -> int:
+    """Empty the interpreter handle of every PythonFMU binary still mapped in this process.
+
+    PythonFMU 0.7.0 binaries corrupt the heap at process exit. Their static destructor frees
+    a ``shared_ptr`` to their interpreter state, and then their exported
+    ``finalizePythonInterpreter`` destructor function decrements the freed block. A process
+    that loads many copies (one per FMU and run: libcosim, ``fmpy.simulate_fmu``) then aborts
+    at exit now and then. Calling ``finalizePythonInterpreter`` once the instances are gone
+    empties the pointer first. In a Python host this is harmless: the interpreter belongs to
+    the host. The master does it for each FMU it frees. Call this at exit (``atexit``) in a
+    process that loads PythonFMU binaries by other means. Returns how many were released."""
+    import os
+
+    try:
+        maps = Path("/proc/self/maps").read_text().splitlines()
+    except OSError:
+        return 0
+    paths = {parts[5].removesuffix(" (deleted)") for parts in (line.split(maxsplit=5) for line in maps)
+             if len(parts) == 6}
+    released = 0
+    for path in sorted(p for p in paths if p.endswith(".so") and "/binaries/" in p):
+        try:
+            lib = ctypes.CDLL(path, mode=os.RTLD_NOLOAD | os.RTLD_NOW)
+        except OSError:
+            continue
+        finalize = getattr(lib, "finalizePythonInterpreter", None)
+        if finalize is not None:
+            finalize()
+            released += 1
+    return released
 
 
 def _order(names: list[str], connections: list[tuple[str, str, str, str]]) -> list[str]:

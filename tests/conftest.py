@@ -2,11 +2,19 @@
 
 from __future__ import annotations
 
+import atexit
 import importlib.util
 import sys
 from pathlib import Path
 
 import pytest
+
+from quadfmu.master import release_pythonfmu_libraries
+
+# The tests load PythonFMU binaries through FMPy's simulate_fmu and libcosim too, not only
+# through the master: release their interpreter handles before the process exits, or
+# PythonFMU 0.7.0's exit-time double free aborts the run now and then (docs/interop.md).
+atexit.register(release_pythonfmu_libraries)
 
 ROOT = Path(__file__).resolve().parents[1]
 
