@@ -95,6 +95,7 @@ def _simulate(args: argparse.Namespace) -> int:
     except SimulationError as err:
         failure = err
         result = err.result if isinstance(err.result, Result) else None
+    run_wall = time.perf_counter() - started
     if result is not None:
         if record is not None and args.engine == "direct":
             result = result.select(record)
@@ -112,10 +113,9 @@ def _simulate(args: argparse.Namespace) -> int:
     if failure is not None:
         raise failure
     if not args.quiet and result is not None:
-        wall = time.perf_counter() - started
         sim = result.rows[-1][0] - result.rows[0][0] if len(result) > 1 else 0.0
-        print(f"simulated {sim:g} s in {wall:.2f} s wall ({sim / wall:.0f}x real time, "
-              f"engine {args.engine})")
+        print(f"simulated {sim:g} s in {run_wall:.2f} s wall ({sim / run_wall:.0f}x real time, "
+              f"engine {args.engine}, {args.algorithm}; setup included, writing excluded)")
     return 0
 
 
@@ -125,10 +125,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         description="Robust inverse dynamics quadrotor attitude control as FMI 2.0 co-simulation")
     sub = parser.add_subparsers(dest="command", required=True)
     _add_simulate(sub)
+    from quadfmu import report, validate  # light at import: heavy imports happen in run()
+
+    report.add_arguments(sub.add_parser(
+        "report", help="reproduce the seed's evaluation and go past it (Markdown, HTML, PNG, JSON)"))
+    validate.add_arguments(sub.add_parser(
+        "validate", help="check a third-party plant FMU against the contract and our plant"))
     args = parser.parse_args(argv)
     try:
         if args.command == "simulate":
             return _simulate(args)
+        if args.command == "report":
+            return report.run(args)
+        if args.command == "validate":
+            return validate.run(args)
     except QuadFmuError as err:
         print(f"quadfmu {args.command}: error: {err}", file=sys.stderr)
         return 1
