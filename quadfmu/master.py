@@ -608,6 +608,8 @@ def _loop(order: list[_Component], recorded: list[tuple[_Component, int]], resul
     c = order[0]
     call = "fmi2DoStep"
     status = 0
+    # The two branches repeat the gather-set-check lines on purpose: a helper function per
+    # component and step would add a Python call to the hottest loop of every run.
     try:
         for step_no in range(n):
             t = t0 + step_no * h
