@@ -365,3 +365,30 @@ def test_a_library_can_be_instantiated_again_after_its_python_state_is_released(
     second = run(u, u.start("plant_twice"), ROTORS, [H] * 50)
     u.release()
     np.testing.assert_array_equal(first, second)
+
+
+def test_tunable_parameters_take_effect_mid_run_and_keep_the_state(fmus):
+    """A tunable parameter set between steps acts from the next step on, without resetting the
+    plant's integrator; a fixed one is refused after initialization, by name."""
+    from quadfmu.params import PlantParams
+    from quadfmu.plant import Quadrotor
+
+    u = fmus["plant"]
+    slave = u.start("plant_tunable")
+    inputs = u.vrs(list(ROTORS))
+    core = Quadrotor(PlantParams())
+    omegas = tuple(ROTORS.values()) + (0.0,) * 6
+    for k in range(500):
+        if k == 200:  # a payload change: the pitch inertia grows mid-run
+            slave.setReal(u.vrs(["Iy"]), [0.25])
+            state = core.get_state()
+            core = Quadrotor(PlantParams(Iy=0.25))
+            core.set_state(state)
+        slave.setReal(inputs, list(ROTORS.values()))
+        slave.doStep(k * H, H)
+        core.step(H, omegas)
+    assert u.outs(slave)[:15] == list(core.outputs())
+    with pytest.raises(Exception):  # noqa: B017 - FMPy raises a bare FMICallException
+        slave.setReal(u.vrs(["theta0"]), [0.3])
+    assert any("theta0 is fixed" in m.text for m in LOG)
+    u.free(slave)
