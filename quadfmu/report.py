@@ -688,7 +688,7 @@ def fig_robust_term(runs: Runner, figdir: Path) -> str:
     ax.semilogy(t, np.maximum(np.abs(s["controller.z_theta"]), floor), lw=0.8, alpha=0.7,
                 label=r"$|z_\theta|$")
     ax.axhline(eps, color="k", ls="--", lw=1.0, label=rf"$\epsilon$ = {eps:g}")
-    ax.set(ylabel=r"$\|z\|$ (rad/s)", xlabel="time (s)",
+    ax.set(ylabel=r"$\|z\|$ (no unit: the scaling of P)", xlabel="time (s)",
            title=r"(b) $\|z\|$ against the layer $\|z\| < \epsilon$")
     ax.legend(loc="lower right")
     return _save(fig, figdir, "robust_term.png")
@@ -1137,12 +1137,12 @@ def section_epsilon(ctx: Context, limits: Mapping[str, float]) -> None:
     doc.heading(3, f"3.1 Boundary-layer thickness ε ({ms(STEP)}, boundary layer)")
     doc.para(epsilon_text(out))
     doc.figure(fig_sweep(ctx.figdir, "sweep_epsilon.png", f"ε sweep (ρ = {Scenario().controller.rho:g}, "
-                         f"{ms(STEP)})", "boundary-layer thickness ε (rad/s)", series,
+                         f"{ms(STEP)})", "boundary-layer thickness ε", series,
                          [(limits["epsilon_min_gs"], "predicted G = 2 (GS)", "--"),
                           (limits["epsilon_min_jacobi"], "predicted G = 1 (Jacobi)", "-.")]),
                "ε sweep under Gauss-Seidel and Jacobi exchange: RMS pitch error and chattering index; "
                "crosses mark the runs that chatter.")
-    sweep_table(doc, "ε (rad/s)", "epsilon", out[GS]["runs"], g3)
+    sweep_table(doc, "ε", "epsilon", out[GS]["runs"], g3)
     doc.para("Table: the Gauss-Seidel runs; the Jacobi runs are in `metrics.json` and the figure.")
 
 
