@@ -43,3 +43,10 @@ def test_interface_doc_is_generated_from_the_tables():
 
     assert (ROOT / "docs" / "interface.md").read_text() == interface_markdown(contract.read_text()), \
         "docs/interface.md is stale: run python build_fmus.py"
+
+
+def test_readme_shows_the_committed_reports_headline():
+    headline = (ROOT / "docs" / "report_headline.md").read_text().strip()
+    assert headline in (ROOT / "README.md").read_text(), \
+        "README.md and docs/report_headline.md differ: paste the headline written by quadfmu report"
+    assert (ROOT / "docs" / "report" / "figures" / "ablation.png").is_file()
