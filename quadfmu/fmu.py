@@ -26,7 +26,9 @@ Only the standard library and PythonFMU are imported: this module runs inside th
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
+import functools
 import math
 from typing import Any, ClassVar, NamedTuple
 
@@ -90,6 +92,45 @@ def _as_slice(vrs: tuple[int, ...]) -> slice | None:
     return None
 
 
+_incref = ctypes.pythonapi.Py_IncRef
+_incref.argtypes = [ctypes.py_object]
+_incref.restype = None
+
+
+def _compensate_pythonfmu(slave: Any, instance_alive: bool = True) -> None:
+    """Balance PythonFMU 0.7.0's extra reference drops before an exception reaches it.
+
+    When a Python call of the FMU raises, PythonFMU's ``handle_py_exception`` releases its
+    references to the slave's class, the slave and its log queue. ``fmi2FreeInstance`` then
+    releases them once more. Each failing instance therefore takes one reference too many
+    from the class, which every instance of that model in the process shares. After a few
+    errors the class is freed while still in use, and a later ``fmi2Instantiate`` crashes, or
+    calls a method of whatever object reused its memory. This was seen in the test suite: an
+    ``AttributeError: '_FuncPtr' object has no attribute '_get_log_queue'``, then a
+    segmentation fault. One extra reference to each, taken here, is what that second
+    release gives back."""
+    _incref(type(slave))
+    if instance_alive:
+        _incref(slave)
+        queue = getattr(slave, "log_queue", None)
+        if queue is not None:
+            _incref(queue)
+
+
+def _guarded(method: Any) -> Any:
+    """Wrap an entry point that PythonFMU calls: see :func:`_compensate_pythonfmu`."""
+
+    @functools.wraps(method)
+    def entry(self: Any, *args: Any, **kwargs: Any) -> Any:
+        try:
+            return method(self, *args, **kwargs)
+        except BaseException:
+            _compensate_pythonfmu(self)
+            raise
+
+    return entry
+
+
 class CoreSlave(Fmi2Slave):
     """Base class of the project's FMUs; see the module docstring."""
 
@@ -103,6 +144,13 @@ class CoreSlave(Fmi2Slave):
     DESCRIPTION: ClassVar[str] = ""
 
     def __init__(self, **kwargs: Any) -> None:
+        try:
+            self._init_table(**kwargs)
+        except BaseException:
+            _compensate_pythonfmu(self, instance_alive=False)
+            raise
+
+    def _init_table(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self.author = "quadfmu contributors"
         self.version = __version__
@@ -196,38 +244,51 @@ class CoreSlave(Fmi2Slave):
                    for i in vrs if i not in allowed]
             raise TypeError(f"{self.instance_name}: {', '.join(bad)} is not of type {kind}")
 
+    # get_real, set_real and do_step catch inline what _guarded would: they run every step
     def get_real(self, vrs: list[int]) -> list[float]:
-        if self._stale:
-            self._refresh()
-        if vrs == self._out_list:  # the usual call of a master: every output, in order
-            return self._values[self._out_slice]
-        self._check_kind("Real", vrs)
-        v = self._values
-        return [v[i] for i in vrs]
+        try:
+            if self._stale:
+                self._refresh()
+            if vrs == self._out_list:  # the usual call of a master: every output, in order
+                return self._values[self._out_slice]
+            self._check_kind("Real", vrs)
+            v = self._values
+            return [v[i] for i in vrs]
+        except BaseException:
+            _compensate_pythonfmu(self)
+            raise
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
-        if not self._initializing and vrs == self._in_list:  # every input, in order
-            self._values[self._in_slice] = values
-            return
-        self._check_kind("Real", vrs)
-        self._set_many(vrs, values)
+        try:
+            if not self._initializing and vrs == self._in_list:  # every input, in order
+                self._values[self._in_slice] = values
+                return
+            self._check_kind("Real", vrs)
+            self._set_many(vrs, values)
+        except BaseException:
+            _compensate_pythonfmu(self)
+            raise
 
+    @_guarded
     def get_integer(self, vrs: list[int]) -> list[int]:
         self._check_kind("Integer", vrs)
         if self._stale:
             self._refresh()
         return [int(self._values[i]) for i in vrs]
 
+    @_guarded
     def set_integer(self, vrs: list[int], values: list[int]) -> None:
         self._check_kind("Integer", vrs)
         self._set_many(vrs, [int(x) for x in values])
 
+    @_guarded
     def get_boolean(self, vrs: list[int]) -> list[bool]:
         self._check_kind("Boolean", vrs)
         if self._stale:
             self._refresh()
         return [bool(self._values[i]) for i in vrs]
 
+    @_guarded
     def set_boolean(self, vrs: list[int], values: list[bool]) -> None:
         self._check_kind("Boolean", vrs)
         self._set_many(vrs, [bool(x) for x in values])
@@ -281,41 +342,50 @@ class CoreSlave(Fmi2Slave):
         self.log(text, Fmi2Status.error)
         raise kind(text)
 
+    @_guarded
     def setup_experiment(self, start_time: float, stop_time: float | None = None,
                          tolerance: float | None = None) -> None:
         self._t_start = float(start_time)
         self._stale = True
 
+    @_guarded
     def enter_initialization_mode(self) -> None:
         self._initializing = True
         self._stale = True
 
+    @_guarded
     def exit_initialization_mode(self) -> None:
         self._refresh()
         self._initializing = False
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        if self._params_dirty or self._stale:
-            self._refresh()
-        inputs = self._inputs(current_time)
         try:
-            outs = self._step(current_time, step_size, inputs)
-        except QuadFmuError as err:
-            self._fail(f"t = {current_time!r}: {err}", type(err))
-        cut = self._out_slice
-        if cut is not None:
-            self._values[cut] = outs
-        else:
-            v = self._values
-            for vr, y in zip(self._out_vrs, outs):
-                v[vr] = y
-        return True
+            if self._params_dirty or self._stale:
+                self._refresh()
+            inputs = self._inputs(current_time)
+            try:
+                outs = self._step(current_time, step_size, inputs)
+            except QuadFmuError as err:
+                self._fail(f"t = {current_time!r}: {err}", type(err))
+            cut = self._out_slice
+            if cut is not None:
+                self._values[cut] = outs
+            else:
+                v = self._values
+                for vr, y in zip(self._out_vrs, outs):
+                    v[vr] = y
+            return True
+        except BaseException:
+            _compensate_pythonfmu(self)
+            raise
 
     # -- FMU state -----------------------------------------------------------------------
+    @_guarded
     def _get_fmu_state(self) -> dict[str, Any]:
         return {"values": list(self._values), "core": self._core_state(),
                 "initializing": self._initializing, "t_start": self._t_start}
 
+    @_guarded
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
         self._values = list(state["values"])
         self._initializing = bool(state["initializing"])

@@ -234,7 +234,9 @@ class _Component:
         try:
             self.slave.instantiate(callbacks=_shared_callbacks(), loggingOn=True)
         except Exception as err:
-            raise SimulationError(f"{self.name}: fmi2Instantiate failed: {err}") from None
+            cause = err.__cause__ or err.__context__
+            detail = f" ({type(cause).__name__}: {cause})" if cause is not None else ""
+            raise SimulationError(f"{self.name}: fmi2Instantiate failed: {err}{detail}") from None
         self.instantiated = True
 
     def buffers(self, outputs: list[str], inputs: list[str]) -> None:
@@ -356,14 +358,51 @@ def release_pythonfmu_libraries() -> int:
     released = 0
     for path in sorted(p for p in paths if p.endswith(".so") and "/binaries/" in p):
         try:
+            # a new handle on an already loaded library: it also pins the library, since
+            # ctypes never dlcloses, so a host that unloads it later (libcosim, when an
+            # execution is destroyed) no longer can
             lib = ctypes.CDLL(path, mode=os.RTLD_NOLOAD | os.RTLD_NOW)
         except OSError:
             continue
         finalize = getattr(lib, "finalizePythonInterpreter", None)
         if finalize is not None:
             finalize()
+            _pinned.append(lib)
             released += 1
     return released
+
+
+_pinned: list[Any] = []
+"""PythonFMU libraries kept loaded by :func:`release_pythonfmu_libraries`."""
+
+
+def guard_fmpy_unload() -> None:
+    """Keep FMPy from unloading PythonFMU binaries in this process.
+
+    ``FMU.freeInstance``, which ``fmpy.simulate_fmu`` calls, dlcloses the library. A PythonFMU
+    0.7.0 binary must not be unloaded from a process whose interpreter goes on running:
+    * the unload frees its interpreter handle twice (see :func:`release_pythonfmu_libraries`);
+    * Python objects made through the unloaded code may outlive it.
+
+    Either way the heap is corrupted, and a later fmi2Instantiate crashes now and then (seen
+    here under load, in CI). After this call, FMPy's ``freeLibrary`` calls the binary's
+    ``finalizePythonInterpreter`` and leaves the library loaded, as the master does. Libraries
+    without that export are unloaded as before. Idempotent."""
+    from fmpy import fmi1
+
+    original = fmi1._FMU.freeLibrary
+    if getattr(original, "_quadfmu_guarded", False):
+        return
+
+    def free_library(self: Any) -> None:
+        finalize = getattr(self.dll, "finalizePythonInterpreter", None)
+        if finalize is None:
+            original(self)
+        else:
+            finalize()
+
+    free_library._quadfmu_guarded = True  # type: ignore[attr-defined]
+    fmi1._FMU.freeLibrary = free_library
 
 
 def _order(names: list[str], connections: list[tuple[str, str, str, str]]) -> list[str]:

@@ -9,11 +9,13 @@ from pathlib import Path
 
 import pytest
 
-from quadfmu.master import release_pythonfmu_libraries
+from quadfmu.master import guard_fmpy_unload, release_pythonfmu_libraries
 
 # The tests load PythonFMU binaries through FMPy's simulate_fmu and libcosim too, not only
-# through the master: release their interpreter handles before the process exits, or
-# PythonFMU 0.7.0's exit-time double free aborts the run now and then (docs/interop.md).
+# through the master. PythonFMU 0.7.0 frees a binary's interpreter handle twice when the
+# binary is unloaded (simulate_fmu dlcloses it) or the process exits, and the corrupted heap
+# crashes the run now and then (docs/interop.md): release the handles first in both cases.
+guard_fmpy_unload()
 atexit.register(release_pythonfmu_libraries)
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -392,3 +392,35 @@ def test_tunable_parameters_take_effect_mid_run_and_keep_the_state(fmus):
         slave.setReal(u.vrs(["theta0"]), [0.3])
     assert any("theta0 is fixed" in m.text for m in LOG)
     u.free(slave)
+
+
+def test_many_failing_instances_do_not_wear_out_the_shared_class(fmus):
+    """PythonFMU 0.7.0 drops one reference too many to the slave class for each instance
+    whose Python code raised (see quadfmu.fmu._compensate_pythonfmu). Without the adapter's
+    compensation, a few dozen failing instances free the class while it is still in use."""
+    import gc
+    import sys
+
+    u = fmus["plant"]
+    warm = u.start("plant_warm")
+    u.free(warm)
+    cls = sys.modules["QuadrotorPlant"].QuadrotorPlant
+    gc.collect()
+    before = sys.getrefcount(cls)
+    for i in range(40):
+        slave = u.instantiate(f"plant_fail_{i}")
+        with pytest.raises(FMICallException):
+            u.initialize(slave, {"m": -1.0})
+        u.free(slave)
+        slave = u.start(f"plant_nan_{i}")
+        u.set(slave, {**ROTORS, "Omega2": math.nan})
+        with pytest.raises(FMICallException):
+            slave.doStep(0.0, H)
+        u.free(slave)
+    gc.collect()
+    assert sys.getrefcount(cls) >= before  # nothing was taken from the class
+    slave = u.start("plant_after_failures")  # and the model still instantiates and runs
+    u.set(slave, ROTORS)
+    slave.doStep(0.0, H)
+    assert math.isfinite(u.outs(slave)[1])
+    u.free(slave)

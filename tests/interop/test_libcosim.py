@@ -38,7 +38,7 @@ from libcosimpy.CosimExecution import CosimExecution  # noqa: E402
 from libcosimpy.CosimLogging import CosimLogLevel, log_output_level  # noqa: E402
 from libcosimpy.CosimObserver import CosimObserver  # noqa: E402
 
-from quadfmu.master import simulate_open_loop, simulate_system  # noqa: E402
+from quadfmu.master import release_pythonfmu_libraries, simulate_open_loop, simulate_system  # noqa: E402
 from quadfmu.validate import HOVER  # noqa: E402
 
 NS = 1_000_000  # 1 ms in nanoseconds
@@ -71,6 +71,11 @@ class Samples:
         self.default_buffer = _real_samples(default_buffer, index[first[0]], refs[first[0]][first[1]], n)
         self.wrapped = observer.time_series_real_samples(index[first[0]], refs[first[0]][first[1]],
                                                          from_step=0, sample_count=n)
+        # Destroying the execution makes libcosim unload the FMU libraries, and unloading a
+        # PythonFMU 0.7.0 binary frees its interpreter handle twice (static destructor, then
+        # finalizePythonInterpreter): release the handles first, or the heap is corrupted and
+        # a later call crashes now and then (docs/interop.md).
+        release_pythonfmu_libraries()
         del ex, observer, default_buffer  # destroys the execution: libcosim removes its files
         gc.collect()
 
