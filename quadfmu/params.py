@@ -219,11 +219,6 @@ def check_finite(params: object) -> None:
                 f"{type(params).__name__}.{f.name} must be finite, got {value!r}")
 
 
-def field_names(cls: type) -> tuple[str, ...]:
-    """The parameter names of a parameter dataclass, in declaration order."""
-    return tuple(f.name for f in dataclasses.fields(cls))
-
-
 def coerce(cls: type, name: str, value: Any) -> Any:
     """Convert ``value`` (a number, a bool or a string) to the type of field ``name`` of
     ``cls``; raise :class:`ParameterError` for an unknown name or an unreadable value."""

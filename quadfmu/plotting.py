@@ -4,8 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 from quadfmu.metrics import reference
 from quadfmu.results import Result
 from quadfmu.scenario import Scenario
@@ -74,8 +72,3 @@ def plot_run(result: Result, path: str | Path, scenario: Scenario | None = None,
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
-
-
-def difference_summary(a: Result, b: Result, column: str) -> float:
-    """Largest |a - b| of one column (same time grid)."""
-    return float(np.max(np.abs(a.array(column) - b.array(column))))
