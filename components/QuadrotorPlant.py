@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import math
-from typing import Any
 
 from quadfmu import plant
 from quadfmu.fmu import CoreSlave, Var, parameter_rows
@@ -79,30 +78,15 @@ class QuadrotorPlant(CoreSlave):
 
     VARIABLES = VARIABLES
     PARAMS = PlantParams
+    CORE = plant.Quadrotor
     INPUTS = plant.INPUT_NAMES
     OUTPUTS = plant.OUTPUT_NAMES
     DESCRIPTION = ("6-DOF quadrotor (NED, ZYX Euler outputs, quaternion RK4) of 'Inverse dynamics "
                    "control for a 3DOF quadrotor'; on_stand fixes the centre of mass")
 
-    def __init__(self, **kwargs: Any) -> None:
-        self.model: plant.Quadrotor | None = None
-        super().__init__(**kwargs)
-
-    def _configure(self, params: PlantParams, keep_state: bool) -> None:
-        state = self.model.get_state() if (keep_state and self.model is not None) else None
-        self.model = plant.Quadrotor(params)
-        if state is not None:
-            self.model.set_state(state)
-
     def _initial_outputs(self, t: float, inputs: list[float]) -> tuple[float, ...]:
-        return self.model.outputs()
+        return self.core.outputs()
 
     def _step(self, t: float, h: float, inputs: list[float]) -> tuple[float, ...]:
-        self.model.step(h, inputs)
-        return self.model.outputs()
-
-    def _core_state(self) -> Any:
-        return list(self.model.get_state())
-
-    def _restore_core_state(self, state: Any) -> None:
-        self.model.set_state(state)
+        self.core.step(h, inputs)
+        return self.core.outputs()

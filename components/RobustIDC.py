@@ -6,8 +6,6 @@ from them, over [t_k, t_k+1]. It has no state, so any communication step works."
 
 from __future__ import annotations
 
-from typing import Any
-
 from quadfmu import controller
 from quadfmu.fmu import CoreSlave, Var, parameter_rows
 from quadfmu.params import ControllerParams
@@ -111,23 +109,17 @@ class RobustIDC(CoreSlave):
 
     VARIABLES = VARIABLES
     PARAMS = ControllerParams
+    CORE = controller.RobustIDC
     INPUTS = controller.INPUT_NAMES
     OUTPUTS = controller.OUTPUT_NAMES
     DESCRIPTION = ("Robust inverse dynamics attitude controller (Lyapunov robust term, boundary "
                    "layer) of 'Inverse dynamics control for a 3DOF quadrotor', with its mixer")
 
-    def __init__(self, **kwargs: Any) -> None:
-        self.law: controller.RobustIDC | None = None
-        super().__init__(**kwargs)
-
-    def _configure(self, params: ControllerParams, keep_state: bool) -> None:
-        self.law = controller.RobustIDC(params)
-
     def _calculated(self) -> dict[str, float]:
-        return self.law.sliding_coefficients()
+        return self.core.sliding_coefficients()
 
     def _initial_outputs(self, t: float, inputs: list[float]) -> tuple[float, ...]:
-        return self.law.compute(t, *inputs)
+        return self.core.compute(t, *inputs)
 
     def _step(self, t: float, h: float, inputs: list[float]) -> tuple[float, ...]:
-        return self.law.compute(t, *inputs)
+        return self.core.compute(t, *inputs)

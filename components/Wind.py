@@ -7,8 +7,6 @@ randomness comes from one generator seeded by ``seed``; the FMU state includes i
 
 from __future__ import annotations
 
-from typing import Any
-
 from quadfmu import wind
 from quadfmu.fmu import CoreSlave, Var, parameter_rows
 
@@ -63,29 +61,14 @@ class Wind(CoreSlave):
 
     VARIABLES = VARIABLES
     PARAMS = wind.WindParams
+    CORE = wind.WindGenerator
     INPUTS = ()
     OUTPUTS = wind.OUTPUT_NAMES
     DESCRIPTION = ("Wind velocity (mean, 1-cosine gust, Dryden turbulence) and body-axis "
                    "disturbance torques for the quadrotor FMUs")
 
-    def __init__(self, **kwargs: Any) -> None:
-        self.generator: wind.WindGenerator | None = None
-        super().__init__(**kwargs)
-
-    def _configure(self, params: wind.WindParams, keep_state: bool) -> None:
-        state = self.generator.get_state() if (keep_state and self.generator is not None) else None
-        self.generator = wind.WindGenerator(params)
-        if state is not None:
-            self.generator.set_state(state)
-
     def _initial_outputs(self, t: float, inputs: list[float]) -> tuple[float, ...]:
-        return self.generator.output(t)
+        return self.core.output(t)
 
     def _step(self, t: float, h: float, inputs: list[float]) -> tuple[float, ...]:
-        return self.generator.step(t, h)
-
-    def _core_state(self) -> Any:
-        return self.generator.get_state()
-
-    def _restore_core_state(self, state: Any) -> None:
-        self.generator.set_state(state)
+        return self.core.step(t, h)

@@ -1,9 +1,11 @@
 """The PythonFMU adapter shared by the three FMUs in ``components/``.
 
 An FMU class declares its variables in one table, ``VARIABLES``: name, causality,
-variability, start, unit and description for each. Then it implements three methods over
-the core models: ``_configure`` (parameters -> core objects), ``_initial_outputs`` (the
-outputs at the start time, for initialization mode) and ``_step`` (one communication step).
+variability, start, unit and description for each. It names its core model class, ``CORE``
+(built from the parameter dataclass ``PARAMS``), and implements two methods over it:
+``_initial_outputs`` (the outputs at the start time, for initialization mode) and ``_step``
+(one communication step). A core with ``get_state``/``set_state`` keeps its state across a
+change of tunable parameters and in the FMU state.
 The adapter does the FMI bookkeeping:
 
 * All values live in one list indexed by value reference, which is also the table order. So
@@ -30,6 +32,7 @@ import ctypes
 import dataclasses
 import functools
 import math
+from collections.abc import Callable
 from typing import Any, ClassVar, NamedTuple
 
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
@@ -137,6 +140,8 @@ class CoreSlave(Fmi2Slave):
     VARIABLES: ClassVar[tuple[Var, ...]] = ()
     PARAMS: ClassVar[type] = object
     """The core's parameter dataclass: every ``parameter`` row is one of its fields."""
+    CORE: ClassVar[Callable[[Any], Any]]
+    """The core model class, built from a ``PARAMS`` instance; available as ``self.core``."""
     INPUTS: ClassVar[tuple[str, ...]] = ()
     """Input names, in the order ``_step`` takes them."""
     OUTPUTS: ClassVar[tuple[str, ...]] = ()
@@ -180,6 +185,7 @@ class CoreSlave(Fmi2Slave):
         self._params_dirty = True
         self._stale = True
         self.params: Any = None
+        self.core: Any = None
         for vr, v in enumerate(table):
             cls = {"Real": Real, "Integer": Integer, "Boolean": Boolean}[v.kind]
             self.register_variable(cls(
@@ -191,8 +197,11 @@ class CoreSlave(Fmi2Slave):
 
     # -- subclass hooks ------------------------------------------------------------------
     def _configure(self, params: Any, keep_state: bool) -> None:
-        """Build the core objects from ``params``; keep the dynamic state if asked."""
-        raise NotImplementedError
+        """Build the core from ``params``; carry the dynamic state over if asked."""
+        old = self.core
+        self.core = self.CORE(params)
+        if keep_state and old is not None and hasattr(old, "get_state"):
+            self.core.set_state(old.get_state())
 
     def _initial_outputs(self, t: float, inputs: list[float]) -> tuple[float, ...]:
         """The outputs at the start time, before any step (initialization mode)."""
@@ -208,10 +217,12 @@ class CoreSlave(Fmi2Slave):
 
     def _core_state(self) -> Any:
         """The core's dynamic state, JSON-serialisable (None when it has none)."""
-        return None
+        return self.core.get_state() if hasattr(self.core, "get_state") else None
 
     def _restore_core_state(self, state: Any) -> None:
         """Restore what :meth:`_core_state` returned (through JSON: tuples come back as lists)."""
+        if state is not None:
+            self.core.set_state(state)
 
     # -- value access --------------------------------------------------------------------
     def _get(self, vr: int) -> Any:
