@@ -14,8 +14,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from quadfmu.build import ROOT, build_all, interface_markdown  # noqa: E402
-from quadfmu.errors import QuadFmuError  # noqa: E402
+from quadfmu.fmi.build import build_all  # noqa: E402
+from quadfmu.fmi.interface_doc import interface_markdown  # noqa: E402
+from quadfmu.fmi.packaging import ROOT  # noqa: E402
+from quadfmu.models.errors import QuadFmuError  # noqa: E402
 
 
 def main() -> int:

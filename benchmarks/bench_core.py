@@ -16,12 +16,12 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from quadfmu.controller import RobustIDC  # noqa: E402
 from quadfmu.engine import simulate_direct  # noqa: E402
-from quadfmu.params import PlantParams  # noqa: E402
-from quadfmu.plant import Quadrotor  # noqa: E402
-from quadfmu.scenario import Scenario  # noqa: E402
-from quadfmu.wind import WindGenerator, default_scenario_wind  # noqa: E402
+from quadfmu.models.controller import RobustIDC  # noqa: E402
+from quadfmu.models.params import PlantParams  # noqa: E402
+from quadfmu.models.plant import Quadrotor  # noqa: E402
+from quadfmu.models.scenario import Scenario  # noqa: E402
+from quadfmu.models.wind import WindGenerator, default_scenario_wind  # noqa: E402
 
 
 def per_call_us(fn, number: int, repeat: int) -> float:

@@ -27,9 +27,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from quadfmu.build import build_all  # noqa: E402
 from quadfmu.engine import simulate_direct  # noqa: E402
-from quadfmu.master import simulate_system  # noqa: E402
+from quadfmu.fmi.build import build_all  # noqa: E402
+from quadfmu.fmi.master import simulate_system  # noqa: E402
 
 SIM_TIME = 10.0
 

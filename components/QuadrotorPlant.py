@@ -1,13 +1,13 @@
 """QuadrotorPlant.fmu: the 6-DOF quadrotor of the seed (eqs. 1-19), a thin adapter over
-:class:`quadfmu.plant.Quadrotor`. Signals follow docs/interface.md."""
+:class:`quadfmu.models.plant.Quadrotor`. Signals follow docs/interface.md."""
 
 from __future__ import annotations
 
 import math
 
-from quadfmu import plant
-from quadfmu.fmu import CoreSlave, Var, parameter_rows
-from quadfmu.params import PlantParams
+from quadfmu.models import plant
+from quadfmu.models.params import PlantParams
+from quadfmu.models.slave import CoreSlave, Var, parameter_rows
 
 _P = PlantParams()
 _HOVER = math.sqrt(_P.m * _P.g / (4.0 * _P.b))

@@ -1,14 +1,14 @@
 """RobustIDC.fmu: the robust inverse dynamics attitude controller of the seed (eqs. 20-40),
-a thin adapter over :class:`quadfmu.controller.RobustIDC`. Signals follow docs/interface.md.
+a thin adapter over :class:`quadfmu.models.controller.RobustIDC`. Signals follow docs/interface.md.
 
 At each communication point t_k it samples its inputs and holds its outputs, computed
 from them, over [t_k, t_k+1]. It has no state, so any communication step works."""
 
 from __future__ import annotations
 
-from quadfmu import controller
-from quadfmu.fmu import CoreSlave, Var, parameter_rows
-from quadfmu.params import ControllerParams
+from quadfmu.models import controller
+from quadfmu.models.params import ControllerParams
+from quadfmu.models.slave import CoreSlave, Var, parameter_rows
 
 _P = ControllerParams()
 

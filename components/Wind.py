@@ -1,5 +1,5 @@
 """Wind.fmu: wind velocity (mean, 1-cosine gust, Dryden turbulence) and body-axis
-disturbance torques, a thin adapter over :class:`quadfmu.wind.WindGenerator`.
+disturbance torques, a thin adapter over :class:`quadfmu.models.wind.WindGenerator`.
 
 Sample and hold: the outputs after doStep(t, h) are the values at t, held over [t, t + h]
 (the same rule as the controller's), and the random states then advance by h. All
@@ -7,8 +7,8 @@ randomness comes from one generator seeded by ``seed``; the FMU state includes i
 
 from __future__ import annotations
 
-from quadfmu import wind
-from quadfmu.fmu import CoreSlave, Var, parameter_rows
+from quadfmu.models import wind
+from quadfmu.models.slave import CoreSlave, Var, parameter_rows
 
 _P = wind.default_scenario_wind()
 

@@ -1,8 +1,8 @@
 """quadfmu: robust inverse dynamics quadrotor attitude control as FMI 2.0 co-simulation.
 
-The core (``plant``, ``controller``, ``trajectory``, ``wind``, ``engine``) imports only the
-Python standard library, so it runs inside PythonFMU FMUs; ``metrics``, ``design``,
-``plotting`` and the FMPy master use numpy, scipy and matplotlib.
+``quadfmu.models`` runs inside the FMUs (standard library only); ``quadfmu.fmi`` builds and
+drives them from the host; ``quadfmu.studies`` holds the analyses on top. The map is at the top
+of docs/design.md. This file ships inside the FMUs too: keep it free of imports.
 """
 
 __version__ = "0.1.0"

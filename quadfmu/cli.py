@@ -8,7 +8,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from quadfmu.errors import QuadFmuError, SimulationError
+from quadfmu.models.errors import QuadFmuError, SimulationError
 from quadfmu.results import Result
 
 DEFAULT_SSP = Path("ssp") / "quadrotor.ssp"
@@ -64,7 +64,7 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from quadfmu.scenario import STEP, STOP_TIME, Scenario, parse_assignments
+    from quadfmu.models.scenario import STEP, STOP_TIME, Scenario, parse_assignments
 
     overrides = parse_assignments(args.param)
     stop = args.stop_time if args.stop_time is not None else STOP_TIME
@@ -85,7 +85,7 @@ def _simulate(args: argparse.Namespace) -> int:
                                      record_every=args.decimate, progress=progress,
                                      algorithm=args.algorithm)
         else:
-            from quadfmu.master import simulate_system
+            from quadfmu.fmi.master import simulate_system
 
             ssp = args.ssp if args.ssp is not None else DEFAULT_SSP
             result = simulate_system(ssp, stop_time=args.stop_time, step=args.step,
@@ -104,7 +104,7 @@ def _simulate(args: argparse.Namespace) -> int:
             print(f"wrote {out} ({len(result)} rows, {len(result.names)} columns)"
                   + (" -- partial, up to the failure" if failure else ""))
         if args.plot and failure is None:
-            from quadfmu.plotting import plot_run
+            from quadfmu.studies.plotting import plot_run
 
             scenario = Scenario().with_overrides(overrides)
             plot_run(result, args.plot, scenario=scenario)
@@ -125,7 +125,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         description="Robust inverse dynamics quadrotor attitude control as FMI 2.0 co-simulation")
     sub = parser.add_subparsers(dest="command", required=True)
     _add_simulate(sub)
-    from quadfmu import report, validate  # light at import: heavy imports happen in run()
+    # light at import: the heavy imports happen in run()
+    from quadfmu.studies import validate
+    from quadfmu.studies.report import command as report
 
     report.add_arguments(sub.add_parser(
         "report", help="reproduce the seed's evaluation and go past it (Markdown, HTML, PNG, JSON)"))

@@ -17,15 +17,15 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
-from quadfmu import controller as ctrl_mod
-from quadfmu import plant as plant_mod
-from quadfmu import wind as wind_mod
-from quadfmu.controller import RobustIDC
-from quadfmu.errors import ParameterError, QuadFmuError, SimulationError
-from quadfmu.plant import Quadrotor
+from quadfmu.models import controller as ctrl_mod
+from quadfmu.models import plant as plant_mod
+from quadfmu.models import wind as wind_mod
+from quadfmu.models.controller import RobustIDC
+from quadfmu.models.errors import ParameterError, QuadFmuError, SimulationError
+from quadfmu.models.plant import Quadrotor
+from quadfmu.models.scenario import STEP, STOP_TIME, Scenario
+from quadfmu.models.wind import WindGenerator
 from quadfmu.results import Result
-from quadfmu.scenario import STEP, STOP_TIME, Scenario
-from quadfmu.wind import WindGenerator
 
 COLUMNS = (("time",)
            + tuple(f"plant.{n}" for n in plant_mod.OUTPUT_NAMES)

@@ -8,7 +8,7 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from quadfmu.errors import QuadFmuError
+from quadfmu.models.errors import QuadFmuError
 
 
 class Result:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from quadfmu.master import guard_fmpy_unload, release_pythonfmu_libraries
+from quadfmu.fmi.instance import guard_fmpy_unload, release_pythonfmu_libraries
 
 # The tests load PythonFMU binaries through FMPy's simulate_fmu and libcosim too, not only
 # through the master. PythonFMU 0.7.0 frees a binary's interpreter handle twice when the
@@ -23,8 +23,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(scope="session")
 def built(tmp_path_factory):
-    """``quadfmu.build.build_all`` into a temporary folder (the repo's fmus/ is left alone)."""
-    from quadfmu.build import build_all
+    """``quadfmu.fmi.build.build_all`` into a temporary folder (the repo's fmus/ is left alone)."""
+    from quadfmu.fmi.build import build_all
 
     base = tmp_path_factory.mktemp("built")
     return build_all(base / "fmus", base / "ssp", container=True, log=lambda *_: None)

@@ -14,10 +14,11 @@ from fmpy.ssp.ssd import read_ssd
 from fmpy.validation import validate_fmu
 from lxml import etree
 
-from quadfmu.build import CONNECTIONS, RUNTIME_MODULES, build_all
-from quadfmu.controller import RobustIDC
-from quadfmu.params import ControllerParams, PlantParams
-from quadfmu.wind import default_scenario_wind
+from quadfmu.fmi.build import build_all, shipped_files
+from quadfmu.fmi.packaging import CONNECTIONS
+from quadfmu.models.controller import RobustIDC
+from quadfmu.models.params import ControllerParams, PlantParams
+from quadfmu.models.wind import default_scenario_wind
 
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULTS = {"plant": PlantParams(), "controller": ControllerParams(), "wind": default_scenario_wind()}
@@ -78,8 +79,9 @@ def test_controller_exposes_its_analysis_signals_and_sliding_coefficients(built)
 def test_fmus_bundle_only_the_runtime_part_of_the_package(built):
     with zipfile.ZipFile(built.fmus["plant"]) as zf:
         names = zf.namelist()
-    bundled = sorted(n.split("/")[-1][:-3] for n in names if n.startswith("resources/quadfmu/"))
-    assert bundled == sorted(RUNTIME_MODULES)
+    bundled = sorted(n[len("resources/"):] for n in names if n.startswith("resources/quadfmu/"))
+    assert bundled == sorted(p.as_posix() for p in shipped_files())
+    assert bundled and all(n.startswith(("quadfmu/models/", "quadfmu/__init__.py")) for n in bundled)
     assert "resources/QuadrotorPlant.py" in names
     assert any(n.startswith("binaries/linux64/") for n in names)
 

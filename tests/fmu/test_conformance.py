@@ -4,7 +4,7 @@ steps, and error messages that reach the importer's logger.
 
 FMPy's native logger proxy keeps one global pointer to the Python logger registered last,
 so every instance here uses the master's one shared callback structure, and the messages
-are routed to :data:`LOG` through ``quadfmu.master._active_logger``. An
+are routed to :data:`LOG` through ``quadfmu.fmi.instance.route_messages``. An
 ``fmpy.simulate_fmu(logger=...)`` elsewhere in the session re-points that global pointer at
 a callback that dies with the call, so each test points it back first (:func:`reclaim`)."""
 
@@ -23,11 +23,11 @@ from fmpy import extract, platform, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
-import quadfmu.master as master
-from quadfmu.master import Message
-from quadfmu.params import PlantParams, with_overrides
-from quadfmu.plant import OUTPUT_NAMES, Quadrotor
-from quadfmu.wind import WindGenerator, default_scenario_wind
+import quadfmu.fmi.instance as instance
+from quadfmu.fmi.instance import Message
+from quadfmu.models.params import PlantParams, with_overrides
+from quadfmu.models.plant import OUTPUT_NAMES, Quadrotor
+from quadfmu.models.wind import WindGenerator, default_scenario_wind
 
 LOG: list[Message] = []
 """Every FMU message of this module (kept for the whole session, like the callbacks)."""
@@ -54,7 +54,7 @@ class Unzipped:
     def instantiate(self, name: str) -> FMU2Slave:
         slave = FMU2Slave(guid=self.md.guid, unzipDirectory=str(self.dir),
                           modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
-        slave.instantiate(callbacks=master._shared_callbacks(), loggingOn=True)
+        slave.instantiate(callbacks=instance._shared_callbacks(), loggingOn=True)
         self.live.append(slave)
         return slave
 
@@ -109,16 +109,16 @@ def fmus(built, tmp_path_factory) -> Iterator[dict[str, Unzipped]]:
 def reclaim() -> None:
     """Point FMPy's logger proxy back at the master's dispatcher (see the module docstring):
     the master re-registers it on every call of ``_shared_callbacks``."""
-    master._shared_callbacks()
+    instance._shared_callbacks()
 
 
 @pytest.fixture(autouse=True)
 def route_log() -> Iterator[list[Message]]:
     reclaim()
     LOG.clear()
-    master._active_logger = LOG.append
+    instance.route_messages(LOG.append)
     yield LOG
-    master._active_logger = None
+    instance.route_messages(None)
 
 
 def run(u: Unzipped, slave: FMU2Slave, inputs: Mapping[str, float], steps: Sequence[float],
@@ -370,8 +370,8 @@ def test_a_library_can_be_instantiated_again_after_its_python_state_is_released(
 def test_tunable_parameters_take_effect_mid_run_and_keep_the_state(fmus):
     """A tunable parameter set between steps acts from the next step on, without resetting the
     plant's integrator; a fixed one is refused after initialization, by name."""
-    from quadfmu.params import PlantParams
-    from quadfmu.plant import Quadrotor
+    from quadfmu.models.params import PlantParams
+    from quadfmu.models.plant import Quadrotor
 
     u = fmus["plant"]
     slave = u.start("plant_tunable")
@@ -396,7 +396,7 @@ def test_tunable_parameters_take_effect_mid_run_and_keep_the_state(fmus):
 
 def test_many_failing_instances_do_not_wear_out_the_shared_class(fmus):
     """PythonFMU 0.7.0 drops one reference too many to the slave class for each instance
-    whose Python code raised (see quadfmu.fmu._compensate_pythonfmu). Without the adapter's
+    whose Python code raised (see quadfmu.models.slave._compensate_pythonfmu). Without the adapter's
     compensation, a few dozen failing instances free the class while it is still in use."""
     import gc
     import sys

@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 from fmpy import simulate_fmu
 
-from quadfmu.controller import OUTPUT_NAMES as CTRL_OUT
-from quadfmu.controller import RobustIDC
-from quadfmu.params import ControllerParams, PlantParams
-from quadfmu.plant import OUTPUT_NAMES as PLANT_OUT
-from quadfmu.plant import Quadrotor
-from quadfmu.wind import OUTPUT_NAMES as WIND_OUT
-from quadfmu.wind import WindGenerator, default_scenario_wind
+from quadfmu.models.controller import OUTPUT_NAMES as CTRL_OUT
+from quadfmu.models.controller import RobustIDC
+from quadfmu.models.params import ControllerParams, PlantParams
+from quadfmu.models.plant import OUTPUT_NAMES as PLANT_OUT
+from quadfmu.models.plant import Quadrotor
+from quadfmu.models.wind import OUTPUT_NAMES as WIND_OUT
+from quadfmu.models.wind import WindGenerator, default_scenario_wind
 
 FMPY = str(Path(sys.executable).parent / "fmpy")
 

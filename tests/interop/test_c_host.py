@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from fmpy import extract, read_model_description
 
-from quadfmu.master import simulate_open_loop
+from quadfmu.fmi.master import simulate_open_loop
 
 HERE = Path(__file__).resolve().parent
 SOURCE = HERE / "c_host" / "fmi2_host.c"

@@ -13,9 +13,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from quadfmu import validate as val
 from quadfmu.cli import main
-from quadfmu.master import simulate_system
+from quadfmu.fmi.master import simulate_system
+from quadfmu.studies import validate as val
 
 VARIANTS = ("correct", "swap24", "gyro_sign", "drag_sign")
 EULER_LACKS = ["max_step", "x0", "y0", "z0", "vx0", "vy0", "vz0"]

@@ -12,15 +12,15 @@ import numpy as np
 import pytest
 
 from quadfmu.cli import main
-from quadfmu.design import rho_bound
 from quadfmu.engine import COLUMNS, simulate_direct
-from quadfmu.errors import ParameterError, SimulationError
-from quadfmu.metrics import compute_metrics
-from quadfmu.scenario import Scenario
+from quadfmu.models.errors import ParameterError, SimulationError
+from quadfmu.models.scenario import Scenario
+from quadfmu.studies.design import rho_bound
+from quadfmu.studies.metrics import compute_metrics
 
 ROOT = Path(__file__).resolve().parents[2]
-CORE_MODULES = ("errors", "params", "plant", "controller", "trajectory", "wind", "scenario",
-                "engine", "results")
+CORE_MODULES = ("models/errors", "models/params", "models/plant", "models/controller",
+                "models/trajectory", "models/wind", "models/scenario", "engine", "results")
 
 
 @pytest.fixture(scope="module")

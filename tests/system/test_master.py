@@ -15,13 +15,14 @@ import numpy as np
 import pytest
 
 from quadfmu.cli import main
-from quadfmu.contract import ContractError
 from quadfmu.engine import COLUMNS, simulate_direct
-from quadfmu.errors import ParameterError, SimulationError
-from quadfmu.master import SspError, simulate_system
-from quadfmu.metrics import compute_metrics
+from quadfmu.fmi.contract import ContractError
+from quadfmu.fmi.master import simulate_system
+from quadfmu.fmi.ssp import SspError
+from quadfmu.models.errors import ParameterError, SimulationError
+from quadfmu.models.scenario import Scenario
 from quadfmu.results import Result, max_abs_difference
-from quadfmu.scenario import Scenario
+from quadfmu.studies.metrics import compute_metrics
 
 FMPY = str(Path(sys.executable).parent / "fmpy")
 

@@ -18,7 +18,8 @@ from pathlib import Path
 import pytest
 
 from quadfmu.cli import main
-from quadfmu.report import ABLATION, edge, flags, status
+from quadfmu.studies.report.classify import edge, flags, status
+from quadfmu.studies.report.plan import ABLATION
 
 PNG = b"\x89PNG\r\n\x1a\n"
 PROGRESS = re.compile(r"^\[\s*\d+/\d+\] .+ \d+\.\d\d s  \(elapsed +\d+\.\d s\)")
@@ -196,13 +197,14 @@ def test_edge_and_status_helpers():
 
 
 def test_importing_the_report_module_stays_light():
-    code = "import sys, quadfmu.report; print(sorted({'numpy', 'matplotlib', 'fmpy'} & set(sys.modules)))"
+    code = ("import sys, quadfmu.studies.report.command; "
+            "print(sorted({'numpy', 'matplotlib', 'fmpy'} & set(sys.modules)))")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert result.stdout.strip() == "[]"
 
 
 def test_a_run_that_blows_up_is_recorded_as_diverged_with_its_error(built):
-    from quadfmu.report import simulate, spec
+    from quadfmu.studies.report.runs import simulate, spec
 
     wild = spec("wild", "absurd gain at a coarse step", {"controller.rho": 1e4, "controller.Omega_max": 1e9},
                 step=0.02)

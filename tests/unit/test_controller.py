@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_continuous_lyapunov
 
-from quadfmu.controller import (
+from quadfmu.models.controller import (
     OUTPUT_NAMES,
     RobustIDC,
     allocation,
@@ -17,10 +17,10 @@ from quadfmu.controller import (
     lyapunov_2x2,
     mix,
 )
-from quadfmu.errors import InputError, ParameterError
-from quadfmu.params import ControllerParams, PlantParams
-from quadfmu.plant import Quadrotor, euler_rates, euler_to_quaternion
-from quadfmu.trajectory import CubicSegment
+from quadfmu.models.errors import InputError, ParameterError
+from quadfmu.models.params import ControllerParams, PlantParams
+from quadfmu.models.plant import Quadrotor, euler_rates, euler_to_quaternion
+from quadfmu.models.trajectory import CubicSegment
 
 OUT = {name: i for i, name in enumerate(OUTPUT_NAMES)}
 

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from quadfmu.errors import InputError, ParameterError
-from quadfmu.params import PlantParams
-from quadfmu.plant import (
+from quadfmu.models.errors import InputError, ParameterError
+from quadfmu.models.params import PlantParams
+from quadfmu.models.plant import (
     INPUT_NAMES,
     Quadrotor,
     euler_rates,

@@ -1,4 +1,4 @@
-"""Unit tests of :mod:`quadfmu.wind` (Dryden turbulence, gust, disturbance torques)."""
+"""Unit tests of :mod:`quadfmu.models.wind` (Dryden turbulence, gust, disturbance torques)."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadfmu import wind
-from quadfmu.wind import (
+from quadfmu.models import wind
+from quadfmu.models.wind import (
     OUTPUT_NAMES,
     WindGenerator,
     WindParameterError,

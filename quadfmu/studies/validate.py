@@ -4,7 +4,7 @@
                      [--band DY] [--reference OURS.fmu] [--ssp SYSTEM.ssp] [--cases A,B]
 
 1. **Contract.** The FMU's model description is checked first with
-   :func:`quadfmu.contract.check_model_description` (FMI 2.0, co-simulation, every input and
+   :func:`quadfmu.fmi.contract.check_model_description` (FMI 2.0, co-simulation, every input and
    output of docs/interface.md with the right causality, type and unit). A mismatch refuses
    the FMU (exit 2) with every mismatch named. Parameters it lacks, compared with our plant's,
    are listed; they are skipped when the suite sets them.
@@ -13,7 +13,7 @@
    (pitch, roll, yaw), a disturbance-torque step, a gyroscopic case (initial body rates and
    Omega_r != 0), free-flight hover, a climb at +5 % rotor speed, a wind step in free flight
    with translational drag, and the closed-loop default scenario with our controller and wind
-   (:func:`quadfmu.master.simulate_system` with ``plant_fmu``). Every open-loop case sets all
+   (:func:`quadfmu.fmi.master.simulate_system` with ``plant_fmu``). Every open-loop case sets all
    of our plant's parameters (those the other FMU lacks are skipped); a case whose *own*
    settings (``on_stand``, ``p0``, ``Kdx``...) the other FMU lacks cannot mean the same thing
    there, so it is reported as skipped rather than run wrongly.
@@ -71,7 +71,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from quadfmu.params import PlantParams  # standard library only
+from quadfmu.models.params import PlantParams  # standard library only
 
 SIGNALS = ("phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot", "p", "q", "r",
            "x", "y", "z", "vx", "vy", "vz")
@@ -261,8 +261,8 @@ def plant_parameters(fmu: str | Path) -> dict[str, str]:
 def run_case(case: Case, fmu: str | Path, ssp: str | Path | None,
              base_parameters: Mapping[str, Any], lacks: frozenset[str] = frozenset()) -> Run:
     """Run one case on one plant FMU; ``lacks`` names parameters the FMU does not have."""
-    from quadfmu.errors import QuadFmuError
-    from quadfmu.master import simulate_open_loop, simulate_system
+    from quadfmu.fmi.master import simulate_open_loop, simulate_system
+    from quadfmu.models.errors import QuadFmuError
 
     missing = sorted(n for n in case.parameters if n in lacks)
     if missing:
@@ -365,7 +365,7 @@ def validate(candidate: str | Path, reference: str | Path | None = None,
     label = str(reference)
     with tempfile.TemporaryDirectory(prefix="quadfmu_validate_") as tmp:
         if reference is None or (ssp is None and any(c.closed_loop for c in suite)):
-            from quadfmu.build import build_all
+            from quadfmu.fmi.build import build_all
 
             built = build_all(Path(tmp) / "fmus", Path(tmp) / "ssp", container=False,
                               log=lambda *_: None)
@@ -399,7 +399,7 @@ def _check_contract(candidate: str | Path, base: Mapping[str, Any],
     """Fill the contract part of ``report``; return the parameters the candidate lacks."""
     from fmpy import read_model_description
 
-    from quadfmu.contract import check_model_description
+    from quadfmu.fmi.contract import check_model_description
 
     path = Path(candidate)
     if not path.is_file():

@@ -11,9 +11,9 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from quadfmu.errors import ParameterError
-from quadfmu.params import ControllerParams, PlantParams, with_overrides
-from quadfmu.wind import WindParams, default_scenario_wind
+from quadfmu.models.errors import ParameterError
+from quadfmu.models.params import ControllerParams, PlantParams, with_overrides
+from quadfmu.models.wind import WindParams, default_scenario_wind
 
 COMPONENTS = ("plant", "controller", "wind")
 

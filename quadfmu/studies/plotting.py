@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from quadfmu.metrics import reference
+from quadfmu.models.scenario import Scenario
 from quadfmu.results import Result
-from quadfmu.scenario import Scenario
+from quadfmu.studies.metrics import reference
 
 
 def _pyplot():

@@ -39,7 +39,7 @@ from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Intege
 from pythonfmu.enums import Fmi2Status
 
 from quadfmu import __version__
-from quadfmu.errors import InputError, ParameterError, QuadFmuError
+from quadfmu.models.errors import InputError, ParameterError, QuadFmuError
 
 _CAUSALITY = {"input": Fmi2Causality.input, "output": Fmi2Causality.output,
               "parameter": Fmi2Causality.parameter,

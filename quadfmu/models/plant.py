@@ -31,8 +31,8 @@ from __future__ import annotations
 
 import math
 
-from quadfmu.errors import InputError
-from quadfmu.params import PlantParams
+from quadfmu.models.errors import InputError
+from quadfmu.models.params import PlantParams
 
 INPUT_NAMES = ("Omega1", "Omega2", "Omega3", "Omega4", "wind_x", "wind_y", "wind_z",
                "tau_wind_x", "tau_wind_y", "tau_wind_z")

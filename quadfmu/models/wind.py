@@ -79,7 +79,7 @@ import math
 import random
 from dataclasses import dataclass, fields
 
-from quadfmu.errors import ParameterError, QuadFmuError
+from quadfmu.models.errors import ParameterError, QuadFmuError
 
 __all__ = [
     "OUTPUT_NAMES",
@@ -273,7 +273,7 @@ def default_scenario_wind() -> WindParams:
       10 m: W20 = 15 kt = 7.716 m/s, the MIL-F-8785C / MIL-HDBK-1797 "light"
       intensity; it gives sigma_w = 0.77 m/s, sigma_u = sigma_v = 1.42 m/s,
       L_u = 67 m, L_w = 10 m. With the seed's K_D = 0 (unknown, see
-      :class:`quadfmu.params.PlantParams`) wind velocity moves nothing on the stand;
+      :class:`quadfmu.models.params.PlantParams`) wind velocity moves nothing on the stand;
       it matters in free flight or with K_D > 0;
     * ``tau_wind_x``: 1-cosine pulse, 0.05 N.m peak over [2 s, 3 s];
     * ``tau_wind_y``: 0.1 N.m step at t = 5 s;

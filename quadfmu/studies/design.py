@@ -24,9 +24,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from quadfmu.controller import AXES, axis_gains
-from quadfmu.scenario import Scenario
-from quadfmu.trajectory import CubicSegment
+from quadfmu.models.controller import AXES, axis_gains
+from quadfmu.models.scenario import Scenario
+from quadfmu.models.trajectory import CubicSegment
 
 
 @dataclass(frozen=True)

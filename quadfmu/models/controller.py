@@ -25,9 +25,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from quadfmu.errors import InputError
-from quadfmu.params import ControllerParams
-from quadfmu.trajectory import CubicSegment
+from quadfmu.models.errors import InputError
+from quadfmu.models.params import ControllerParams
+from quadfmu.models.trajectory import CubicSegment
 
 INPUT_NAMES = ("phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot")
 """The controller's inputs (measurements from the plant), in the order of :meth:`compute`."""

@@ -11,10 +11,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from quadfmu.controller import AXES
+from quadfmu.models.controller import AXES
+from quadfmu.models.scenario import Scenario
+from quadfmu.models.trajectory import CubicSegment
 from quadfmu.results import Result
-from quadfmu.scenario import Scenario
-from quadfmu.trajectory import CubicSegment
 
 
 @dataclass(frozen=True)

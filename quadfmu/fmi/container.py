@@ -24,9 +24,16 @@ import uuid
 import zipfile
 from pathlib import Path
 
-from quadfmu.build import CONNECTIONS, FMUS, BuildError, fix_model_description, write_zip
-from quadfmu.fmu import Var
-from quadfmu.scenario import STEP, STOP_TIME
+from quadfmu.fmi.packaging import (
+    CONNECTIONS,
+    FMUS,
+    BuildError,
+    fix_model_description,
+    load_component,
+    write_zip,
+)
+from quadfmu.models.scenario import STEP, STOP_TIME
+from quadfmu.models.slave import Var
 
 _FMI3_TYPE = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
 
@@ -66,8 +73,6 @@ def build_container(fmus: dict[str, Path], target: Path, stop_time: float = STOP
     from fmpy.container_fmu.cli import create_container_fmu
     from fmpy.container_fmu.config import Component, Configuration, Connection
     from fmpy.model_description import CoSimulation, DefaultExperiment, ModelDescription, ModelVariable
-
-    from quadfmu.build import load_component
 
     components, variables = {}, {}
     starts = {}

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from quadfmu import controller, plant, wind
-from quadfmu.errors import QuadFmuError
+from quadfmu.models import controller, plant, wind
+from quadfmu.models.errors import QuadFmuError
 
 _PLANT_UNITS = {"Omega1": "rad/s", "Omega2": "rad/s", "Omega3": "rad/s", "Omega4": "rad/s",
                 "wind_x": "m/s", "wind_y": "m/s", "wind_z": "m/s", "tau_wind_x": "N.m",

@@ -1,0 +1,280 @@
+"""One FMU under FMPy, as the master drives it: unpacking, instantiation, preallocated value
+buffers, typed parameter setting, logging, and the release of PythonFMU binaries.
+
+Messages of every FMU that this process instantiates go through one callback structure and are
+routed by :func:`route_messages` to the run under way.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import sys
+import tempfile
+import zipfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from quadfmu.fmi.ssp import ComponentSpec, SspError
+from quadfmu.models.errors import ParameterError, SimulationError
+
+STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
+"""fmi2Status names, by value."""
+
+
+@dataclass
+class Message:
+    """A log message of an FMU."""
+
+    component: str
+    status: str
+    category: str
+    text: str
+
+    def __str__(self) -> str:
+        return f"[{self.component}] {self.status.upper()}: {self.text}"
+
+
+def typed_value(kind: str, text: Any, where: str) -> Any:
+    try:
+        if kind == "Real":
+            value = float(text)
+            if not math.isfinite(value):
+                raise ValueError(text)
+            return value
+        if kind in ("Integer", "Enumeration"):
+            number = float(text)
+            if number != int(number):
+                raise ValueError(text)
+            return int(number)
+        if kind == "Boolean":
+            if isinstance(text, bool):
+                return text
+            t = str(text).strip().lower()
+            if t in ("true", "1"):
+                return True
+            if t in ("false", "0"):
+                return False
+            raise ValueError(text)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{where} expects a {kind}, got {text!r}") from None
+    raise ParameterError(f"{where} has type {kind}, which the master cannot set")
+
+
+class Component:
+    """A loaded, instantiated FMU and its preallocated buffers."""
+
+    def __init__(self, spec: ComponentSpec, tmp: Path) -> None:
+        from fmpy import extract, platform, read_model_description
+
+        self.name = spec.name
+        self.spec = spec
+        if not zipfile.is_zipfile(spec.fmu):
+            raise SspError(f"{spec.name}: {spec.fmu} is not an FMU (not a zip archive)")
+        # this platform's binary only: the others need not be decompressed
+        own = f"binaries/{platform}/"
+        self.unzipdir = Path(extract(
+            str(spec.fmu), unzipdir=tempfile.mkdtemp(dir=tmp),
+            include=lambda n: not n.startswith("binaries/") or n.startswith(own)))
+        try:
+            self.md = read_model_description(str(self.unzipdir), validate=False)
+        except Exception as err:  # FMPy raises bare exceptions
+            raise SspError(f"{spec.name}: cannot read the model description of {spec.fmu}: {err}") from None
+        if self.md.coSimulation is None:
+            raise SspError(f"{spec.name}: {spec.fmu} does not support co-simulation")
+        self.var = {v.name: v for v in self.md.modelVariables}
+        self.slave = None
+        self.instantiated = False
+        self.initialized = False
+        self.failed = False
+
+    def instantiate(self) -> None:
+        from fmpy.fmi2 import FMU2Slave
+
+        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=str(self.unzipdir),
+                               modelIdentifier=self.md.coSimulation.modelIdentifier,
+                               instanceName=self.name)
+        try:
+            self.slave.instantiate(callbacks=_shared_callbacks(), loggingOn=True)
+        except Exception as err:
+            cause = err.__cause__ or err.__context__
+            detail = f" ({type(cause).__name__}: {cause})" if cause is not None else ""
+            raise SimulationError(f"{self.name}: fmi2Instantiate failed: {err}{detail}") from None
+        self.instantiated = True
+
+    def buffers(self, outputs: list[str], inputs: list[str]) -> None:
+        from fmpy.fmi2 import fmi2Real, fmi2ValueReference
+
+        self.out_names = outputs
+        self.in_names = inputs
+        n, m = len(outputs), len(inputs)
+        self.out_vrs = (fmi2ValueReference * n)(*[self.var[v].valueReference for v in outputs])
+        self.out_vals = (fmi2Real * n)()
+        self.in_vrs = (fmi2ValueReference * m)(*[self.var[v].valueReference for v in inputs])
+        self.in_vals = (fmi2Real * m)()
+        self.n_out, self.n_in = n, m
+
+    def set_value(self, name: str, value: Any) -> None:
+        from fmpy.fmi2 import fmi2Boolean, fmi2Integer, fmi2Real, fmi2ValueReference
+
+        v = self.var[name]
+        vr = (fmi2ValueReference * 1)(v.valueReference)
+        if v.type == "Real":
+            self.slave.fmi2SetReal(self.slave.component, vr, 1, (fmi2Real * 1)(value))
+        elif v.type in ("Integer", "Enumeration"):
+            self.slave.fmi2SetInteger(self.slave.component, vr, 1, (fmi2Integer * 1)(value))
+        elif v.type == "Boolean":
+            self.slave.fmi2SetBoolean(self.slave.component, vr, 1, (fmi2Boolean * 1)(int(value)))
+        else:
+            raise ParameterError(f"{self.name}.{name} has type {v.type}, which the master cannot set")
+
+    def close(self) -> None:
+        if self.slave is not None and self.instantiated:
+            if self.initialized and not self.failed:
+                try:
+                    self.slave.terminate()
+                except Exception:  # noqa: S110 - cleaning up after whatever happened
+                    pass
+            try:
+                # fmi2FreeInstance only: FMPy's freeInstance also dlcloses the library, and a
+                # PythonFMU library may still own Python objects (a profiler's references to
+                # its functions crashed the interpreter at exit that way); it stays loaded.
+                self.slave.fmi2FreeInstance(self.slave.component)
+                # and release PythonFMU's interpreter handle now (see release_pythonfmu_libraries)
+                getattr(self.slave.dll, "finalizePythonInterpreter", lambda: None)()
+            except Exception:  # noqa: S110
+                pass
+            self.instantiated = False
+
+
+_active_logger: Callable[[Message], None] | None = None
+
+
+def route_messages(logger: Callable[[Message], None] | None) -> Callable[[Message], None] | None:
+    """Send the FMUs' messages to ``logger`` from now on (None: print non-ok ones to stderr);
+    returns the previous destination."""
+    global _active_logger
+    previous, _active_logger = _active_logger, logger
+    return previous
+_callbacks_singleton: Any = None
+_logger_thunk: Any = None
+
+
+def _dispatch(component: Any, instance: bytes, status: int, category: bytes, message: bytes) -> None:
+    text = message.decode("utf-8", "replace") if message else ""
+    cat = category.decode("utf-8", "replace") if category else ""
+    sender = instance.decode("utf-8", "replace") if instance else "?"
+    label = STATUS[status] if 0 <= status < len(STATUS) else str(status)
+    msg = Message(sender, label, cat, text)
+    if _active_logger is not None:
+        _active_logger(msg)
+    elif label != "ok":
+        print(str(msg), file=sys.stderr)
+
+
+def _shared_callbacks() -> Any:
+    """One callback structure for every FMU this process instantiates, kept for its lifetime.
+
+    FMPy's native logger proxy formats the variadic message, and keeps a single global pointer
+    to the Python logger registered last. So a structure per instance would leave that pointer
+    dangling once the instance is gone. It is re-registered on every call, because anything else
+    in the process (``fmpy.simulate_fmu(logger=...)``) may have pointed the proxy elsewhere
+    meanwhile. Messages are routed by instance name to the run under way (``_active_logger``)."""
+    global _callbacks_singleton, _logger_thunk
+    from fmpy.fmi2 import fmi2CallbackLoggerTYPE
+
+    if _callbacks_singleton is None:
+        from fmpy.fmi1 import calloc, free
+        from fmpy.fmi2 import (
+            fmi2CallbackAllocateMemoryTYPE,
+            fmi2CallbackFreeMemoryTYPE,
+            fmi2CallbackFunctions,
+        )
+
+        callbacks = fmi2CallbackFunctions()
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        _logger_thunk = fmi2CallbackLoggerTYPE(_dispatch)
+        _callbacks_singleton = callbacks
+    # addLoggerProxy stores the logger it finds and puts itself in its place: hand it ours
+    _callbacks_singleton.logger = _logger_thunk
+    try:
+        from fmpy.logging import addLoggerProxy
+
+        addLoggerProxy(ctypes.byref(_callbacks_singleton))
+    except Exception:  # noqa: S110 - without the proxy, messages arrive unformatted
+        pass
+    return _callbacks_singleton
+
+
+def release_pythonfmu_libraries() -> int:
+    """Empty the interpreter handle of every PythonFMU binary still mapped in this process.
+
+    PythonFMU 0.7.0 binaries corrupt the heap at process exit. Their static destructor frees
+    a ``shared_ptr`` to their interpreter state, and then their exported
+    ``finalizePythonInterpreter`` destructor function decrements the freed block. A process
+    that loads many copies (one per FMU and run: libcosim, ``fmpy.simulate_fmu``) then aborts
+    at exit now and then. Calling ``finalizePythonInterpreter`` once the instances are gone
+    empties the pointer first. In a Python host this is harmless: the interpreter belongs to
+    the host. The master does it for each FMU it frees. Call this at exit (``atexit``) in a
+    process that loads PythonFMU binaries by other means. Returns how many were released."""
+    import os
+
+    try:
+        maps = Path("/proc/self/maps").read_text().splitlines()
+    except OSError:
+        return 0
+    paths = {parts[5].removesuffix(" (deleted)") for parts in (line.split(maxsplit=5) for line in maps)
+             if len(parts) == 6}
+    released = 0
+    for path in sorted(p for p in paths if p.endswith(".so") and "/binaries/" in p):
+        try:
+            # a new handle on an already loaded library: it also pins the library, since
+            # ctypes never dlcloses, so a host that unloads it later (libcosim, when an
+            # execution is destroyed) no longer can
+            lib = ctypes.CDLL(path, mode=os.RTLD_NOLOAD | os.RTLD_NOW)
+        except OSError:
+            continue
+        finalize = getattr(lib, "finalizePythonInterpreter", None)
+        if finalize is not None:
+            finalize()
+            _pinned.append(lib)
+            released += 1
+    return released
+
+
+_pinned: list[Any] = []
+"""PythonFMU libraries kept loaded by :func:`release_pythonfmu_libraries`."""
+
+
+def guard_fmpy_unload() -> None:
+    """Keep FMPy from unloading PythonFMU binaries in this process.
+
+    ``FMU.freeInstance``, which ``fmpy.simulate_fmu`` calls, dlcloses the library. A PythonFMU
+    0.7.0 binary must not be unloaded from a process whose interpreter goes on running:
+    * the unload frees its interpreter handle twice (see :func:`release_pythonfmu_libraries`);
+    * Python objects made through the unloaded code may outlive it.
+
+    Either way the heap is corrupted, and a later fmi2Instantiate crashes now and then (seen
+    here under load, in CI). After this call, FMPy's ``freeLibrary`` calls the binary's
+    ``finalizePythonInterpreter`` and leaves the library loaded, as the master does. Libraries
+    without that export are unloaded as before. Idempotent."""
+    from fmpy import fmi1
+
+    original = fmi1._FMU.freeLibrary
+    if getattr(original, "_quadfmu_guarded", False):
+        return
+
+    def free_library(self: Any) -> None:
+        finalize = getattr(self.dll, "finalizePythonInterpreter", None)
+        if finalize is None:
+            original(self)
+        else:
+            finalize()
+
+    free_library._quadfmu_guarded = True  # type: ignore[attr-defined]
+    fmi1._FMU.freeLibrary = free_library
+
+

@@ -1,0 +1,159 @@
+"""What every FMU file of the project shares: the component tables, the closed loop's
+connections, and the finishing of a PythonFMU-built FMU's model description.
+
+* ``unit`` on every Real, from the adapter's table, and the ``UnitDefinitions`` for them;
+* ``ModelStructure``: outputs with no direct feedthrough (``dependencies=""``) and
+  ``InitialUnknowns``. PythonFMU writes no ``InitialUnknowns``, so ``fmpy validate`` fails
+  without them;
+* a ``DefaultExperiment`` (0 to 10 s, step 1 ms);
+* zips with sorted entries and fixed timestamps, so the same sources give the same bytes.
+
+:mod:`quadfmu.fmi.build` (the component FMUs), :mod:`quadfmu.fmi.ssp` (the system) and
+:mod:`quadfmu.fmi.container` (the container FMU) all use these pieces.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import io
+import sys
+import zipfile
+from pathlib import Path
+from types import ModuleType
+
+from lxml import etree
+
+from quadfmu.models.errors import QuadFmuError
+
+ROOT = Path(__file__).resolve().parents[2]
+COMPONENT_DIR = ROOT / "components"
+
+FMUS = {"plant": "QuadrotorPlant", "controller": "RobustIDC", "wind": "Wind"}
+"""Component name in the system -> FMU model name (and adapter file in components/)."""
+
+FLAGS = {
+    "canGetAndSetFMUstate": True,
+    "canSerializeFMUstate": True,
+    "canHandleVariableCommunicationStepSize": True,
+    "canInterpolateInputs": False,
+    "canBeInstantiatedOnlyOncePerProcess": False,
+    "needsExecutionTool": True,  # a Python 3 interpreter, honestly
+}
+
+CONNECTIONS = (
+    tuple(("controller", f"Omega{i}", "plant", f"Omega{i}") for i in range(1, 5))
+    + tuple(("wind", n, "plant", n) for n in ("wind_x", "wind_y", "wind_z", "tau_wind_x",
+                                                "tau_wind_y", "tau_wind_z"))
+    + tuple(("plant", n, "controller", n) for n in ("phi", "theta", "psi", "phi_dot",
+                                                      "theta_dot", "psi_dot"))
+)
+"""The closed loop of docs/interface.md: (start element, connector, end element, connector)."""
+
+UNIT_BASE = {
+    "s": {"s": 1}, "m": {"m": 1}, "kg": {"kg": 1}, "rad": {"rad": 1}, "Hz": {"s": -1},
+    "rad/s": {"rad": 1, "s": -1}, "rad/s2": {"rad": 1, "s": -2}, "m/s": {"m": 1, "s": -1},
+    "m/s2": {"m": 1, "s": -2}, "N": {"kg": 1, "m": 1, "s": -2},
+    "N.m": {"kg": 1, "m": 2, "s": -2}, "kg.m2": {"kg": 1, "m": 2},
+    "N.s/m": {"kg": 1, "s": -1}, "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
+    "N.s2/rad2": {"kg": 1, "m": 1, "rad": -2}, "N.m.s2/rad2": {"kg": 1, "m": 2, "rad": -2},
+    "1": {},
+}
+"""SI base-unit exponents of the units the tables use (FMI BaseUnit attributes)."""
+
+_FIXED_ZIP_TIME = (1980, 1, 1, 0, 0, 0)
+
+
+class BuildError(QuadFmuError):
+    """A build step failed; the message names the component or file."""
+
+
+def load_component(model: str) -> ModuleType:
+    """Import ``components/<model>.py`` (for its variable table)."""
+    path = COMPONENT_DIR / f"{model}.py"
+    if not path.is_file():
+        raise BuildError(f"component source {path} does not exist")
+    name = f"_quadfmu_component_{model}"
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
+    sys.modules[name] = module
+    spec.loader.exec_module(module)  # type: ignore[union-attr]
+    return module
+
+
+def write_zip(target: Path, entries: dict[str, bytes]) -> None:
+    """A zip with sorted entries and fixed timestamps (reproducible bytes), written atomically."""
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zout:
+        for name in sorted(entries):
+            info = zipfile.ZipInfo(name, date_time=_FIXED_ZIP_TIME)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = (0o755 if name.endswith((".so", ".dll", ".dylib")) else 0o644) << 16
+            zout.writestr(info, entries[name])
+    tmp = target.with_suffix(target.suffix + ".tmp")
+    tmp.write_bytes(buf.getvalue())
+    tmp.replace(target)
+
+
+def fix_model_description(xml: bytes, table: list, stop_time: float, step: float,
+                          guid: str | None = None) -> bytes:
+    """Units, UnitDefinitions, ModelStructure (Outputs, InitialUnknowns), DefaultExperiment.
+
+    Without ``guid`` the GUID becomes the placeholder ``@GUID@``, to be replaced by one
+    derived from the finished content."""
+    root = etree.fromstring(xml, etree.XMLParser(remove_blank_text=True))
+    root.attrib.pop("generationDateAndTime", None)
+    root.set("guid", guid or "@GUID@")
+    root.set("generationTool", "quadfmu build_fmus.py on PythonFMU")
+    svs = root.find("ModelVariables").findall("ScalarVariable")
+    rows = {v.name: v for v in table}
+    if [sv.get("name") for sv in svs] != [v.name for v in table]:
+        raise BuildError("the model description's variables are not the adapter's table, in order")
+    outputs, initial = [], []
+    for index, sv in enumerate(svs, start=1):
+        row = rows[sv.get("name")]
+        sv.set("description", row.description)
+        if row.causality in ("parameter", "calculatedParameter"):
+            sv.set("variability", row.variability)
+        typ = sv[0]
+        if typ.tag == "Real" and row.unit:
+            typ.set("unit", row.unit)
+        if row.causality == "output":
+            outputs.append(index)
+            initial.append(index)
+        elif row.causality == "calculatedParameter":
+            initial.append(index)
+    used = sorted({sv[0].get("unit") for sv in svs if sv[0].get("unit")})
+    unknown = [u for u in used if u not in UNIT_BASE]
+    if unknown:
+        raise BuildError(f"no SI definition for unit(s) {unknown}; add them to UNIT_BASE")
+    for tag in ("UnitDefinitions", "DefaultExperiment"):
+        old = root.find(tag)
+        if old is not None:
+            root.remove(old)
+    units = etree.Element("UnitDefinitions")
+    for u in used:
+        unit = etree.SubElement(units, "Unit", name=u)
+        if UNIT_BASE[u]:
+            etree.SubElement(unit, "BaseUnit", {k: str(v) for k, v in UNIT_BASE[u].items()})
+    experiment = etree.Element("DefaultExperiment", startTime="0.0", stopTime=repr(float(stop_time)),
+                               stepSize=repr(float(step)))
+    # schema order: CoSimulation, UnitDefinitions, TypeDefinitions, LogCategories,
+    # DefaultExperiment, VendorAnnotations, ModelVariables, ModelStructure
+    cosim = root.find("CoSimulation")
+    cosim.addnext(units)
+    anchor = root.find("LogCategories")
+    (anchor if anchor is not None else units).addnext(experiment)
+    structure = root.find("ModelStructure")
+    for child in list(structure):
+        structure.remove(child)
+    if outputs:
+        out_el = etree.SubElement(structure, "Outputs")
+        for i in outputs:
+            etree.SubElement(out_el, "Unknown", index=str(i), dependencies="")
+    if initial:
+        init_el = etree.SubElement(structure, "InitialUnknowns")
+        for i in initial:
+            etree.SubElement(init_el, "Unknown", index=str(i))
+    return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)

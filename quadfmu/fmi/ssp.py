@@ -1,0 +1,242 @@
+"""The SSP system: writing ``ssp/quadrotor.ssp`` and reading any SSP like it.
+
+It is written in the dialect that FMPy's SSP 1.0 schemas accept and libcosim also reads:
+literal ``ssd:``/``ssc:``/``ssv:`` prefixes, an ``ssc:Real`` on every connector, and the OSP
+fixed-step annotation. The archive holds ``SystemStructure.ssd``, the three FMUs and one
+``.ssv`` parameter set per component.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import tempfile
+import zipfile
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from lxml import etree
+
+from quadfmu.fmi.packaging import CONNECTIONS, FMUS, UNIT_BASE, BuildError, load_component, write_zip
+from quadfmu.models.errors import QuadFmuError
+from quadfmu.models.scenario import STEP, STOP_TIME
+
+SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
+SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
+SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+
+
+def _q(ns: str, tag: str) -> str:
+    return f"{{{ns}}}{tag}"
+
+
+def _ssv_value(value: object) -> tuple[str, dict[str, str]]:
+    if isinstance(value, bool):
+        return "Boolean", {"value": "true" if value else "false"}
+    if isinstance(value, int):
+        return "Integer", {"value": str(value)}
+    if not math.isfinite(float(value)):  # type: ignore[arg-type]
+        raise BuildError(f"parameter value {value!r} is not finite")
+    return "Real", {"value": repr(float(value))}  # type: ignore[arg-type]
+
+
+def parameter_set_xml(component: str, table: Iterable) -> bytes:
+    """The ``.ssv`` parameter set of one component: every parameter at its start value."""
+    nsmap = {"ssv": SSV_NS, "ssc": SSC_NS}
+    root = etree.Element(_q(SSV_NS, "ParameterSet"), nsmap=nsmap, version="1.0",
+                         name=f"{component}-defaults")
+    params = etree.SubElement(root, _q(SSV_NS, "Parameters"))
+    for row in table:
+        if row.causality != "parameter":
+            continue
+        p = etree.SubElement(params, _q(SSV_NS, "Parameter"), name=row.name)
+        kind, attrs = _ssv_value(row.start)
+        if kind == "Real" and row.unit:
+            attrs["unit"] = row.unit
+        etree.SubElement(p, _q(SSV_NS, kind), attrs)
+    return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
+
+
+def system_structure_xml(tables: dict[str, list], stop_time: float = STOP_TIME,
+                         step: float = STEP) -> bytes:
+    """``SystemStructure.ssd`` of the closed loop."""
+    nsmap = {"ssd": SSD_NS, "ssc": SSC_NS, "ssv": SSV_NS, "osp": OSP_NS}
+    root = etree.Element(_q(SSD_NS, "SystemStructureDescription"), nsmap=nsmap, version="1.0",
+                         name="QuadrotorAttitudeControl",
+                         generationTool="quadfmu build_fmus.py")
+    system = etree.SubElement(root, _q(SSD_NS, "System"), name="QuadrotorAttitudeControl",
+                              description="Robust IDC attitude loop: wind -> plant <-> controller")
+    elements = etree.SubElement(system, _q(SSD_NS, "Elements"))
+    units_used: set[str] = set()
+    for comp, model in FMUS.items():
+        el = etree.SubElement(elements, _q(SSD_NS, "Component"), name=comp,
+                              type="application/x-fmu-sharedlibrary",
+                              source=f"resources/{model}.fmu")
+        connectors = etree.SubElement(el, _q(SSD_NS, "Connectors"))
+        for row in tables[comp]:
+            if row.causality not in ("input", "output"):
+                continue
+            c = etree.SubElement(connectors, _q(SSD_NS, "Connector"), name=row.name,
+                                 kind=row.causality)
+            etree.SubElement(c, _q(SSC_NS, "Real"), unit=row.unit)
+            units_used.add(row.unit)
+        bindings = etree.SubElement(el, _q(SSD_NS, "ParameterBindings"))
+        etree.SubElement(bindings, _q(SSD_NS, "ParameterBinding"), source=f"resources/{comp}.ssv")
+    connections = etree.SubElement(system, _q(SSD_NS, "Connections"))
+    for a, ac, b, bc in CONNECTIONS:
+        etree.SubElement(connections, _q(SSD_NS, "Connection"), startElement=a,
+                         startConnector=ac, endElement=b, endConnector=bc)
+    units = etree.SubElement(root, _q(SSD_NS, "Units"))
+    for u in sorted(units_used):
+        unit = etree.SubElement(units, _q(SSC_NS, "Unit"), name=u)
+        etree.SubElement(unit, _q(SSC_NS, "BaseUnit"), {k: str(v) for k, v in UNIT_BASE[u].items()})
+    experiment = etree.SubElement(root, _q(SSD_NS, "DefaultExperiment"), startTime="0.0",
+                                  stopTime=repr(float(stop_time)))
+    annotations = etree.SubElement(experiment, _q(SSD_NS, "Annotations"))
+    annotation = etree.SubElement(annotations, _q(SSC_NS, "Annotation"),
+                                  type="com.opensimulationplatform")
+    algorithm = etree.SubElement(annotation, _q(OSP_NS, "Algorithm"))
+    etree.SubElement(algorithm, _q(OSP_NS, "FixedStepAlgorithm"), baseStepSize=repr(float(step)))
+    return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
+
+
+def write_ssp(fmus: dict[str, Path], ssp_path: Path, stop_time: float = STOP_TIME,
+              step: float = STEP, source_dir: Path | None = None) -> Path:
+    """Write the ``.ssp`` archive; with ``source_dir``, also its text files there (for review)."""
+    tables = {comp: list(load_component(model).VARIABLES) for comp, model in FMUS.items()}
+    ssd = system_structure_xml(tables, stop_time, step)
+    entries = {"SystemStructure.ssd": ssd}
+    for comp, model in FMUS.items():
+        entries[f"resources/{model}.fmu"] = Path(fmus[comp]).read_bytes()
+        entries[f"resources/{comp}.ssv"] = parameter_set_xml(comp, tables[comp])
+    ssp_path = Path(ssp_path)
+    ssp_path.parent.mkdir(parents=True, exist_ok=True)
+    write_zip(ssp_path, entries)
+    if source_dir is not None:
+        source_dir = Path(source_dir)
+        (source_dir / "resources").mkdir(parents=True, exist_ok=True)
+        for name, data in entries.items():
+            if not name.endswith(".fmu"):
+                (source_dir / name).write_bytes(data)
+    return ssp_path
+
+
+# -- reading ---------------------------------------------------------------------------------
+class SspError(QuadFmuError):
+    """The system description is unreadable, invalid, or refers to something missing."""
+
+
+@dataclass
+class ComponentSpec:
+    """One component of the system, as read from the SSD."""
+
+    name: str
+    fmu: Path
+    parameters: dict[str, tuple[str, str]] = field(default_factory=dict)
+    """name -> (SSV type, value text), from the bound parameter sets."""
+    third_party: bool = False
+    """True for a plant given with ``--plant``: parameters it lacks are skipped, not refused."""
+
+
+@dataclass
+class SystemSpec:
+    components: list[ComponentSpec]
+    connections: list[tuple[str, str, str, str]]
+    start_time: float
+    stop_time: float | None
+    step: float | None
+    workdir: Path
+
+
+def _local(tag: str) -> str:
+    return tag.rsplit("}", 1)[-1]
+
+
+def _read_experiment(ssd_xml: bytes, source: str) -> tuple[float, float | None, float | None]:
+    """startTime, stopTime and the OSP baseStepSize of the SSD's DefaultExperiment."""
+    from lxml import etree
+
+    try:
+        root = etree.fromstring(ssd_xml)
+    except etree.XMLSyntaxError as err:
+        raise SspError(f"{source}: SystemStructure.ssd is not well-formed XML: {err}") from None
+    start, stop, step = 0.0, None, None
+    for el in root:
+        if _local(el.tag) != "DefaultExperiment":
+            continue
+        try:
+            start = float(el.get("startTime", "0"))
+            stop = float(el.get("stopTime")) if el.get("stopTime") is not None else None
+            for sub in el.iter():
+                if _local(sub.tag) == "FixedStepAlgorithm" and sub.get("baseStepSize"):
+                    step = float(sub.get("baseStepSize"))
+        except ValueError as err:
+            raise SspError(f"{source}: DefaultExperiment has an unreadable number: {err}") from None
+    return start, stop, step
+
+
+def read_system(ssp: str | Path, plant_fmu: str | Path | None = None) -> SystemSpec:
+    """Read and check an ``.ssp``; unpack it into a temporary folder (``workdir``)."""
+    from fmpy.ssp.ssd import read_ssd
+
+    ssp = Path(ssp)
+    if not ssp.exists():
+        raise SspError(f"system description {ssp} does not exist (build it with python build_fmus.py)")
+    if not zipfile.is_zipfile(ssp):
+        raise SspError(f"{ssp} is not an SSP archive (a zip holding SystemStructure.ssd)")
+    with zipfile.ZipFile(ssp) as zf:
+        if "SystemStructure.ssd" not in zf.namelist():
+            raise SspError(f"{ssp} has no SystemStructure.ssd at its root")
+        ssd_xml = zf.read("SystemStructure.ssd")
+    try:
+        ssd = read_ssd(str(ssp), validate=True)
+    except SspError:
+        raise
+    except Exception as err:  # FMPy raises bare exceptions for schema and parse errors
+        raise SspError(f"{ssp}: {err}") from None
+    start, stop, step = _read_experiment(ssd_xml, str(ssp))
+    workdir = Path(tempfile.mkdtemp(prefix="quadfmu_ssp_"))
+    try:
+        with zipfile.ZipFile(ssp) as zf:
+            members = set(zf.namelist())
+        components = []
+        for el in ssd.system.elements:
+            if not el.source:
+                raise SspError(f"{ssp}: component {el.name!r} has no source FMU")
+            third_party = False
+            if plant_fmu is not None and el.name == "plant":
+                path = Path(plant_fmu)
+                third_party = True
+                if not path.is_file():
+                    raise SspError(f"--plant: {path} does not exist")
+            else:
+                member = el.source[2:] if el.source.startswith("./") else el.source
+                if member not in members:
+                    raise SspError(f"{ssp}: component {el.name!r} refers to {el.source}, "
+                                   "which is not in the archive")
+                # unpacked straight from the archive: no copy of the .fmu on disk
+                path = workdir / f"{el.name}.fmu"
+                with zipfile.ZipFile(ssp) as zf:
+                    path.write_bytes(zf.read(member))
+            params: dict[str, tuple[str, str]] = {}
+            for binding in el.parameterBindings:
+                prefix = binding.prefix or ""
+                for pset in binding.parameterValues:
+                    for p in pset.parameters:
+                        name = p.name[len(prefix):] if prefix and p.name.startswith(prefix) else p.name
+                        params[name] = (p.type, p.value)
+            components.append(ComponentSpec(el.name, path, params, third_party))
+        names = {c.name for c in components}
+        connections = []
+        for c in ssd.system.connections:
+            for end in (c.startElement, c.endElement):
+                if end not in names:
+                    raise SspError(f"{ssp}: connection {c.startElement}.{c.startConnector} -> "
+                                   f"{c.endElement}.{c.endConnector} names an unknown element {end!r}")
+            connections.append((c.startElement, c.startConnector, c.endElement, c.endConnector))
+    except BaseException:
+        shutil.rmtree(workdir, ignore_errors=True)
+        raise
+    return SystemSpec(components, connections, start, stop, step, workdir)

@@ -1,0 +1,174 @@
+"""``quadfmu report``: the command that runs the plan and writes the report."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import math
+import os
+import tempfile
+import time
+from collections.abc import Callable, Iterator, Mapping
+from pathlib import Path
+from typing import Any
+
+from quadfmu.models.errors import QuadFmuError
+from quadfmu.models.scenario import STEP, STOP_TIME
+from quadfmu.studies.report.claims import section_claims, section_reproduction
+from quadfmu.studies.report.doc import Doc
+from quadfmu.studies.report.plan import (
+    CHATTER_FACTOR,
+    PARASITIC_LIMIT,
+    ROBUST_RATIO,
+    SMOOTH_FACTOR,
+    SWITCHING_RATIO,
+    TARGET_RMS,
+    all_specs,
+    make_plan,
+)
+from quadfmu.studies.report.runs import Runner, SerialExecutor
+from quadfmu.studies.report.sections import (
+    Context,
+    section_ablation,
+    section_experiment,
+    section_intro,
+    section_multi_axis,
+    section_uncertainty,
+)
+from quadfmu.studies.report.sweeps import section_sweeps
+
+
+def environment() -> dict[str, str]:
+    """Versions of what the runs depend on."""
+    import platform
+
+    import fmpy
+    import numpy
+
+    return {"python": platform.python_version(), "fmpy": fmpy.__version__, "numpy": numpy.__version__,
+            "platform": platform.platform()}
+
+
+def cross_check(runs: Runner) -> dict[str, Any]:
+    """The boundary-layer ablation row again in the direct engine, compared column by column."""
+    import numpy as np
+
+    from quadfmu.engine import simulate_direct
+
+    rec = runs["ablation/imperfect_mode2"]
+    started = time.perf_counter()
+    direct = simulate_direct(rec.spec.scenario(), step=rec.spec.step, algorithm=rec.spec.algorithm)
+    wall = time.perf_counter() - started
+    cols = [n for n in rec.signals if n in direct.names]
+    diff = max(float(np.max(np.abs(rec.signals[n] - direct.array(n)))) for n in cols)
+    runs.progress(runs.count + 1, runs.count + 1, "cross-check: the boundary-layer row, direct engine", wall)
+    return {"run": rec.spec.key, "columns": len(cols), "max_abs_difference": diff, "wall_time": wall,
+            "fmu_wall_time": rec.wall}
+
+
+@contextlib.contextmanager
+def system(ssp: str | None, log: Callable[[str], None]) -> Iterator[Path]:
+    """The SSP to run: the one given, or a fresh build in a temporary folder."""
+    if ssp is not None:
+        path = Path(ssp)
+        if not path.is_file():
+            raise QuadFmuError(f"--ssp {path} does not exist")
+        yield path
+        return
+    from quadfmu.fmi.build import build_all
+
+    with tempfile.TemporaryDirectory(prefix="quadfmu_report_") as tmp:
+        started = time.perf_counter()
+        built = build_all(Path(tmp) / "fmus", Path(tmp) / "ssp", container=False, log=lambda *_: None)
+        log(f"built the FMUs and {built.ssp.name} in {time.perf_counter() - started:.1f} s")
+        yield built.ssp
+
+
+def _json_safe(value: Any) -> Any:
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, Mapping):
+        return {str(k): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    if hasattr(value, "item"):  # numpy scalars
+        return _json_safe(value.item())
+    return value
+
+
+def clean(out: Path) -> Path:
+    """Remove what an earlier report wrote; return the figures folder."""
+    figdir = out / "figures"
+    figdir.mkdir(parents=True, exist_ok=True)
+    for old in figdir.glob("*.png"):
+        old.unlink()
+    for name in ("report.md", "report.html", "metrics.json"):
+        (out / name).unlink(missing_ok=True)
+    return figdir
+
+
+def headline(ctx: Context, out: Path) -> str:
+    """A snippet for the project README: the headline figure and the ablation table."""
+    base = Path.cwd()
+    fig = Path(os.path.relpath(out / ctx.headline_figure, base)).as_posix()
+    report = Path(os.path.relpath(out / "report.md", base)).as_posix()
+    table = Doc.table_markdown(*ctx.ablation_table[1]) if ctx.ablation_table else ""
+    return (f"![Ablation: pitch error, rotor-speed chattering and RMS error per variant]({fig})\n\n"
+            f"{table}\n\nSeed scenario through the FMUs, 1 ms, Gauss-Seidel; from `quadfmu report` "
+            f"([{report}]({report})).\n")
+
+
+def build_report(ctx: Context, cross: Mapping[str, Any], total: float) -> None:
+    section_intro(ctx)
+    section_experiment(ctx)
+    section_ablation(ctx)
+    section_sweeps(ctx)
+    section_multi_axis(ctx)
+    section_uncertainty(ctx)
+    section_claims(ctx)
+    section_reproduction(ctx, cross, total)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--output-dir", default="report", metavar="DIR",
+                        help="where report.md, report.html, figures/ and metrics.json go (default report)")
+    parser.add_argument("--quick", action="store_true", help="coarser sweeps (about a minute)")
+    parser.add_argument("--ssp", default=None, metavar="SSP",
+                        help="run this system instead of building the FMUs and the SSP afresh")
+    parser.add_argument("--headline", default=None, metavar="FILE",
+                        help="also write a README snippet (headline figure and ablation table), with "
+                             "links relative to the current directory")
+
+
+def run(args: argparse.Namespace) -> int:
+    started = time.perf_counter()
+    plan = make_plan(args.quick)
+    out = Path(args.output_dir)
+    specs = all_specs(plan)
+    print(f"quadfmu report: {'quick' if plan.quick else 'full'} plan, {len(specs)} experiments "
+          f"into {out}", flush=True)
+    with system(args.ssp, lambda text: print(text, flush=True)) as ssp:
+        runs = Runner(SerialExecutor(ssp))
+        runs.run_all(specs)
+    cross = cross_check(runs)
+    figdir = clean(out)
+    ctx = Context(plan, runs, figdir)
+    ctx.data.update(generated_by="quadfmu report", quick=plan.quick, stop_time=STOP_TIME, step=STEP,
+                    thresholds={"target_rms": TARGET_RMS, "parasitic_limit": PARASITIC_LIMIT,
+                                "chatter_factor": CHATTER_FACTOR, "robust_ratio": ROBUST_RATIO,
+                                "smooth_factor": SMOOTH_FACTOR, "switching_ratio": SWITCHING_RATIO},
+                    distinct_runs=runs.count, environment=environment())
+    build_report(ctx, cross, time.perf_counter() - started)
+    total = time.perf_counter() - started
+    ctx.data["wall_time"] = total
+    (out / "metrics.json").write_text(json.dumps(_json_safe(ctx.data), indent=1, allow_nan=False) + "\n")
+    (out / "report.md").write_text(ctx.doc.markdown())
+    (out / "report.html").write_text(ctx.doc.html("quadfmu report"))
+    if args.headline:
+        target = Path(args.headline)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_text(headline(ctx, out))
+    print(f"wrote {out / 'report.md'}, report.html, metrics.json and {len(ctx.doc.figures)} figures "
+          f"in {total:.1f} s", flush=True)
+    return 0

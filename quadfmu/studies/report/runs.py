@@ -1,0 +1,198 @@
+"""The runs of the report: what one run is (:class:`RunSpec`), what it gives (:class:`RunRecord`),
+and the executor interface that runs a list of specs (:class:`Executor`; :class:`SerialExecutor`
+runs them one after another in this process)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import time
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+from quadfmu.models.errors import QuadFmuError, SimulationError
+from quadfmu.models.scenario import STEP, Scenario
+
+GS, JACOBI = "gauss-seidel", "jacobi"
+RECORD = (("plant.phi", "plant.theta", "plant.psi")
+          + tuple(f"controller.Omega{i}" for i in range(1, 5))
+          + ("controller.z_norm", "controller.n_saturated"))
+"""What every run records: enough for :func:`quadfmu.studies.metrics.compute_metrics`."""
+RECORD_KEPT = RECORD + ("controller.e_theta", "controller.e_theta_dot", "controller.z_theta",
+                        "controller.u_phi", "controller.u_theta", "controller.u_psi")
+"""What the runs drawn in figures record."""
+
+
+def _text(value: object) -> str:
+    """A parameter value as the master's override text."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    return repr(float(value))  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run: its key in the report, a label for the progress line, and its settings."""
+
+    key: str
+    label: str
+    overrides: tuple[tuple[str, str], ...] = ()
+    step: float = STEP
+    algorithm: str = GS
+    keep: bool = False
+    """Keep the recorded signals (for figures)."""
+
+    def params(self) -> dict[str, str]:
+        return dict(self.overrides)
+
+    def scenario(self) -> Scenario:
+        return Scenario().with_overrides(self.params())
+
+    def config(self) -> tuple[Any, ...]:
+        """What makes two runs the same run: changed parameters, step and algorithm."""
+        default = Scenario().parameters()
+        changed = tuple(sorted((k, v) for k, v in self.scenario().parameters().items()
+                               if v != default[k]))
+        return changed, self.step, self.algorithm
+
+
+def spec(key: str, label: str, overrides: Mapping[str, object] | None = None,
+         step: float = STEP, algorithm: str = GS, keep: bool = False) -> RunSpec:
+    items = tuple((k, _text(v)) for k, v in (overrides or {}).items())
+    return RunSpec(key, label, items, step, algorithm, keep)
+
+
+@dataclass
+class RunRecord:
+    """What one run gave: metrics, wall time and (for kept runs) the signals."""
+
+    spec: RunSpec
+    metrics: dict[str, Any]
+    wall: float
+    engine: str
+    error: str | None = None
+    messages: int = 0
+    signals: dict[str, Any] | None = None
+
+    def __getitem__(self, name: str) -> Any:
+        return self.metrics[name]
+
+    def to_json(self) -> dict[str, Any]:
+        return {"label": self.spec.label, "parameters": self.spec.params(),
+                "step": self.spec.step, "algorithm": self.spec.algorithm,
+                "engine": self.engine, "wall_time": self.wall, "error": self.error,
+                "fmu_messages": self.messages, "metrics": dict(self.metrics)}
+
+
+def _nan_metrics() -> dict[str, Any]:
+    from quadfmu.studies.metrics import Metrics
+
+    names = [f for f in Metrics.__dataclass_fields__ if f != "diverged"]
+    return {**{n: math.nan for n in names}, "diverged": True}
+
+
+def _metrics(result: Any, scenario: Scenario, failed: bool) -> dict[str, Any]:
+    from quadfmu.studies.metrics import compute_metrics
+
+    if result is None or len(result) < 2:
+        return _nan_metrics()
+    metrics = compute_metrics(result, scenario).as_dict()
+    if failed:
+        metrics["diverged"] = True
+    return metrics
+
+
+def simulate(ssp: Path, run: RunSpec, keep: bool) -> RunRecord:
+    """One run through the FMUs and the FMPy master."""
+    from quadfmu.fmi.master import simulate_system
+    from quadfmu.results import Result
+
+    messages: list[Any] = []
+    error = None
+    started = time.perf_counter()
+    try:
+        result = simulate_system(ssp, step=run.step, algorithm=run.algorithm,
+                                 parameters=run.params(), record=RECORD_KEPT if keep else RECORD,
+                                 logger=messages.append)
+    except SimulationError as err:
+        result = err.result if isinstance(err.result, Result) else None
+        error = str(err).splitlines()[0]
+    wall = time.perf_counter() - started
+    metrics = _metrics(result, run.scenario(), error is not None)
+    signals = ({n: result.array(n) for n in result.names}
+               if keep and result is not None and len(result) > 1 else None)
+    noisy = sum(1 for m in messages if getattr(m, "status", "ok") != "ok")
+    return RunRecord(run, metrics, wall, "fmpy", error, noisy, signals)
+
+
+class Executor(Protocol):
+    """What runs the report's runs: a list of specs in, records out.
+
+    :meth:`run` yields ``(index, record)`` for each spec as its run ends, in any order, each
+    index once; ``record.spec`` is the spec it was given. A parallel executor replaces
+    :class:`SerialExecutor` without touching the plan or the sections."""
+
+    def run(self, specs: Sequence[RunSpec]) -> Iterator[tuple[int, RunRecord]]: ...
+
+
+class SerialExecutor:
+    """Runs the specs one after another in this process (the reference; good for debugging)."""
+
+    def __init__(self, ssp: Path) -> None:
+        self.ssp = ssp
+
+    def run(self, specs: Sequence[RunSpec]) -> Iterator[tuple[int, RunRecord]]:
+        for index, s in enumerate(specs):
+            yield index, simulate(self.ssp, s, keep=s.keep)
+
+
+class Runner:
+    """The report's table of runs: each distinct configuration runs once, through an
+    :class:`Executor`, with one progress line per run; records are looked up by spec key."""
+
+    def __init__(self, executor: Executor, out: Any = None) -> None:
+        self.executor = executor
+        self.out = out if out is not None else sys.stdout
+        self.records: dict[str, RunRecord] = {}
+        self.started = time.perf_counter()
+        self.count = 0
+
+    def log(self, text: str) -> None:
+        print(text, file=self.out, flush=True)
+
+    def progress(self, index: int, total: int, label: str, wall: float, note: str = "") -> None:
+        elapsed = time.perf_counter() - self.started
+        self.log(f"[{index:3d}/{total}] {label:<62} {wall:6.2f} s  (elapsed {elapsed:6.1f} s)"
+                 + (f"  {note}" if note else ""))
+
+    def run_all(self, specs: Sequence[RunSpec]) -> None:
+        groups: dict[tuple[Any, ...], list[RunSpec]] = {}
+        keys: set[str] = set()
+        for s in specs:
+            if s.key in keys:
+                raise QuadFmuError(f"report plan: duplicate run key {s.key!r}")
+            keys.add(s.key)
+            groups.setdefault(s.config(), []).append(s)
+        members = list(groups.values())
+        distinct = [dataclasses.replace(g[0], keep=any(s.keep for s in g)) for g in members]
+        total = len(distinct)
+        for done, (index, record) in enumerate(self.executor.run(distinct), start=1):
+            note = ("DIVERGED " if record["diverged"] else "") + (record.error or "")
+            self.progress(done, total, distinct[index].label, record.wall, note)
+            for s in members[index]:
+                self.records[s.key] = record
+        self.count = total
+
+    def __getitem__(self, key: str) -> RunRecord:
+        return self.records[key]
+
+    def master_time(self) -> float:
+        """Wall time spent in the master, over the distinct runs."""
+        return sum(r.wall for r in {id(r): r for r in self.records.values()}.values())
+
+

@@ -1,0 +1,158 @@
+"""The package's layers, read from the imports of its source (ast): what may import what.
+
+* ``quadfmu/models/`` ships inside the FMUs: it imports only the standard library, itself and
+  the package's ``__init__`` (the version); its adapter runtime (``slave.py``) also PythonFMU.
+* The models import nothing from the host side: not the FMI layer, the studies, the engine,
+  the results or the CLI.
+* The FMI layer (``quadfmu/fmi/``), the engine and the results import no study; nothing but the
+  CLI imports the CLI.
+* No import cycle anywhere in the package, counting the imports inside functions.
+
+docs/design.md opens with the same map in words.
+"""
+
+from __future__ import annotations
+
+import ast
+import sys
+from pathlib import Path
+
+import pytest
+
+from quadfmu.fmi.build import SHIPPED, shipped_files
+
+PACKAGE = Path(__file__).resolve().parents[2] / "quadfmu"
+STDLIB = set(sys.stdlib_module_names)
+
+
+def module_name(path: Path) -> str:
+    rel = path.relative_to(PACKAGE.parent).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+MODULES = {module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
+
+
+def imports(path: Path) -> set[str]:
+    """Every module that ``path`` imports, at any depth of its code, as absolute names."""
+    name = module_name(path)
+    return imports_in(path.read_text(), name if path.name == "__init__.py" else name.rpartition(".")[0])
+
+
+def imports_in(source: str, package: str) -> set[str]:
+    """The imports of ``source``, a module of ``package``, relative ones made absolute."""
+    found: set[str] = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            found.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[: len(base) - node.level + 1]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module or ""
+            if target == "__future__":
+                continue
+            found.add(target)
+            # "from quadfmu.studies import validate" imports the module quadfmu.studies.validate
+            found.update(f"{target}.{a.name}" for a in node.names if f"{target}.{a.name}" in MODULES)
+    return found
+
+
+def internal(names: set[str]) -> set[str]:
+    """The package's own modules among ``names`` (a from-import of a name in a module counts
+    as an import of that module)."""
+    out = set()
+    for n in names:
+        while n and n not in MODULES:
+            n = n.rpartition(".")[0]
+        if n.startswith("quadfmu"):
+            out.add(n)
+    return out
+
+
+GRAPH = {name: internal(imports(path)) - {name} for name, path in MODULES.items()}
+SHIPPED_MODULES = {n for n in MODULES if n == "quadfmu" or n.startswith(f"quadfmu.{SHIPPED}")}
+
+
+def test_the_tree_has_the_layers_the_design_map_names():
+    assert {"quadfmu.models", "quadfmu.fmi", "quadfmu.studies", "quadfmu.studies.report",
+            "quadfmu.engine", "quadfmu.results", "quadfmu.cli"} <= set(MODULES)
+
+
+def test_what_the_fmus_bundle_is_exactly_the_shipped_subpackage():
+    bundled = {module_name(PACKAGE.parent / p) for p in shipped_files()}
+    assert bundled == SHIPPED_MODULES
+
+
+@pytest.mark.parametrize("name", sorted(SHIPPED_MODULES))
+def test_a_shipped_module_imports_only_the_standard_library_and_the_shipped_code(name):
+    allowed_third_party = {"pythonfmu"} if name == f"quadfmu.{SHIPPED}.slave" else set()
+    for target in imports(MODULES[name]):
+        top = target.split(".")[0]
+        if top == "quadfmu":
+            assert internal({target}) <= SHIPPED_MODULES, f"{name} imports {target}"
+        else:
+            assert top in STDLIB or top in allowed_third_party, f"{name} imports {target}"
+
+
+def test_only_the_adapter_runtime_knows_pythonfmu():
+    users = {n for n in SHIPPED_MODULES if any(t.split(".")[0] == "pythonfmu" for t in imports(MODULES[n]))}
+    assert users == {f"quadfmu.{SHIPPED}.slave"}
+
+
+@pytest.mark.parametrize("layer, forbidden", [
+    ("quadfmu.fmi", ("quadfmu.studies", "quadfmu.cli")),
+    ("quadfmu.engine", ("quadfmu.fmi", "quadfmu.studies", "quadfmu.cli")),
+    ("quadfmu.results", ("quadfmu.fmi", "quadfmu.studies", "quadfmu.cli", "quadfmu.engine")),
+    ("quadfmu.studies", ("quadfmu.cli",)),
+])
+def test_a_lower_layer_imports_nothing_above_it(layer, forbidden):
+    for name, targets in GRAPH.items():
+        if name == layer or name.startswith(layer + "."):
+            bad = {t for t in targets if t.startswith(forbidden)}
+            assert not bad, f"{name} imports {sorted(bad)}"
+
+
+def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One import cycle of ``graph`` (as a path that returns to its start), or None."""
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(n: str) -> list[str] | None:
+        state[n] = 1
+        stack.append(n)
+        for m in sorted(graph.get(n, ())):
+            if state.get(m) == 1:
+                return stack[stack.index(m):] + [m]
+            if m not in state and (found := visit(m)):
+                return found
+        stack.pop()
+        state[n] = 2
+        return None
+
+    for n in sorted(graph):
+        if n not in state and (found := visit(n)):
+            return found
+    return None
+
+
+def test_no_import_cycle_in_the_package():
+    cycle = find_cycle(GRAPH)
+    assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
+
+
+def test_the_checks_above_can_fail():
+    """The reader sees imports inside functions and relative ones; the cycle finder finds one."""
+    code = ("def f():\n    from quadfmu.studies.report import plan\n    from . import slave\n"
+            "    import pythonfmu\n")
+    found = imports_in(code, "quadfmu.models")
+    assert {"quadfmu.studies.report.plan", "quadfmu.models.slave", "pythonfmu"} <= found
+    assert internal(found) == {"quadfmu.studies.report", "quadfmu.studies.report.plan", "quadfmu.models",
+                               "quadfmu.models.slave"}
+    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert find_cycle({"a": {"b"}, "b": set(), "c": {"a", "b"}}) is None
