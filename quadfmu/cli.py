@@ -8,8 +8,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from quadfmu.models.errors import QuadFmuError, SimulationError
-from quadfmu.results import Result
+from quadfmu.models.errors import QuadFmuError
 
 DEFAULT_SSP = Path("ssp") / "quadrotor.ssp"
 
@@ -58,65 +57,25 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
                    help="comma-separated columns to record, e.g. plant.theta,controller.Omega1")
     p.add_argument("--decimate", type=int, default=1, metavar="N",
                    help="record every N-th communication point")
-    p.add_argument("--output", default="results.csv", help="CSV file to write (default results.csv)")
-    p.add_argument("--plot", default=None, metavar="PNG", help="also draw the run into this PNG")
+    p.add_argument("--output", default="results.csv",
+                   help="results file, .csv or .parquet (default results.csv); written atomically, "
+                        "NAME.partial.EXT if the run fails or is interrupted")
+    p.add_argument("--plot", default=None, metavar="PNG",
+                   help="also draw the run into this image (.png, .pdf, .svg...)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from quadfmu.models.scenario import STEP, STOP_TIME, Scenario, parse_assignments
+    from quadfmu.models.scenario import STEP, STOP_TIME, parse_assignments
 
     overrides = parse_assignments(args.param)
     stop = args.stop_time if args.stop_time is not None else STOP_TIME
     step = args.step if args.step is not None else STEP
     progress = None if args.quiet else ProgressBar("simulating")
     record = [n.strip() for n in args.record.split(",") if n.strip()] if args.record else None
-    started = time.perf_counter()
-    result: Result | None = None
-    failure: SimulationError | None = None
-    try:
-        if args.engine == "direct":
-            from quadfmu.engine import simulate_direct
+    from quadfmu.simulate import run_simulation
 
-            if args.plant:
-                raise QuadFmuError("--plant needs the fmpy engine (the direct engine runs no FMU)")
-            scenario = Scenario().with_overrides(overrides)
-            result = simulate_direct(scenario, stop_time=stop, step=step,
-                                     record_every=args.decimate, progress=progress,
-                                     algorithm=args.algorithm)
-        else:
-            from quadfmu.fmi.master import simulate_system
-
-            ssp = args.ssp if args.ssp is not None else DEFAULT_SSP
-            result = simulate_system(ssp, stop_time=args.stop_time, step=args.step,
-                                     parameters=overrides, plant_fmu=args.plant,
-                                     algorithm=args.algorithm, record=record,
-                                     record_every=args.decimate, progress=progress)
-    except SimulationError as err:
-        failure = err
-        result = err.result if isinstance(err.result, Result) else None
-    run_wall = time.perf_counter() - started
-    if result is not None:
-        if record is not None and args.engine == "direct":
-            result = result.select(record)
-        out = result.write_csv(args.output)
-        if not args.quiet:
-            print(f"wrote {out} ({len(result)} rows, {len(result.names)} columns)"
-                  + (" -- partial, up to the failure" if failure else ""))
-        if args.plot and failure is None:
-            from quadfmu.studies.plotting import plot_run
-
-            scenario = Scenario().with_overrides(overrides)
-            plot_run(result, args.plot, scenario=scenario)
-            if not args.quiet:
-                print(f"wrote {args.plot}")
-    if failure is not None:
-        raise failure
-    if not args.quiet and result is not None:
-        sim = result.rows[-1][0] - result.rows[0][0] if len(result) > 1 else 0.0
-        print(f"simulated {sim:g} s in {run_wall:.2f} s wall ({sim / run_wall:.0f}x real time, "
-              f"engine {args.engine}, {args.algorithm}; setup included, writing excluded)")
-    return 0
+    return run_simulation(args, overrides, stop, step, record, progress, DEFAULT_SSP)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

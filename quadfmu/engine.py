@@ -15,8 +15,9 @@ fixed communication step h, time t_k = t_0 + k h from an integer counter):
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 
+from quadfmu.interrupt import STOP, Interrupted, stop_on_signals
 from quadfmu.models import controller as ctrl_mod
 from quadfmu.models import plant as plant_mod
 from quadfmu.models import wind as wind_mod
@@ -25,7 +26,7 @@ from quadfmu.models.errors import ParameterError, QuadFmuError, SimulationError
 from quadfmu.models.plant import Quadrotor
 from quadfmu.models.scenario import STEP, STOP_TIME, Scenario
 from quadfmu.models.wind import WindGenerator
-from quadfmu.results import Result
+from quadfmu.results import Recorder, Result, ResultsWriteError
 
 COLUMNS = (("time",)
            + tuple(f"plant.{n}" for n in plant_mod.OUTPUT_NAMES)
@@ -51,7 +52,8 @@ def step_count(start: float, stop: float, step: float) -> int:
 def simulate_direct(scenario: Scenario | None = None, stop_time: float = STOP_TIME,
                     step: float = STEP, start_time: float = 0.0, record_every: int = 1,
                     progress: Callable[[int, int], None] | None = None,
-                    algorithm: str = "gauss-seidel") -> Result:
+                    algorithm: str = "gauss-seidel", record: Iterable[str] | None = None,
+                    recorder: Recorder | None = None) -> Result | None:
     """Run the closed loop and return every ``record_every``-th communication point.
 
     ``algorithm`` "gauss-seidel" (default) is the order wind, controller, plant: the plant
@@ -59,8 +61,12 @@ def simulate_direct(scenario: Scenario | None = None, stop_time: float = STOP_TI
     the values visible at t_k, so the plant integrates with the controller and wind outputs
     of the previous step (those of initialization at k = 0), as a Jacobi master does.
 
-    On an error inside the loop a :class:`SimulationError` is raised that names the
-    component and the time, with the rows computed so far in its ``result`` attribute."""
+    ``record`` selects columns (default: all of :data:`COLUMNS`). The values go to
+    ``recorder`` (default: one that keeps everything in memory); the result is what it
+    keeps (None if it keeps nothing). On an error inside the loop a
+    :class:`SimulationError` is raised that names the component and the time, with the
+    rows computed so far in its ``result`` attribute; a SIGINT or SIGTERM stops the run at
+    the next communication point with :class:`~quadfmu.interrupt.Interrupted`, likewise."""
     scenario = scenario if scenario is not None else Scenario()
     if record_every < 1:
         raise ParameterError(f"record_every must be >= 1, got {record_every!r}")
@@ -68,45 +74,71 @@ def simulate_direct(scenario: Scenario | None = None, stop_time: float = STOP_TI
         raise ParameterError(f"algorithm must be gauss-seidel or jacobi, got {algorithm!r}")
     jacobi = algorithm == "jacobi"
     n = step_count(start_time, stop_time, step)
+    columns, pick = _selection(record)
     plant = Quadrotor(scenario.plant)
     controller = RobustIDC(scenario.controller)
     wind = WindGenerator(scenario.wind)
-    result = Result(COLUMNS, meta={"engine": "direct", "step": step, "stop_time": stop_time,
-                                   "algorithm": algorithm})
-    rows = result.rows
+    recorder = recorder if recorder is not None else Recorder()
+    meta = {"engine": "direct", "step": step, "start_time": start_time, "stop_time": stop_time,
+            "algorithm": algorithm, "record_every": record_every,
+            "parameters": scenario.parameters()}
 
     t = start_time
-    y_plant = plant.outputs()
-    y_ctrl = controller.compute(t, *y_plant[:6])
-    y_wind = wind.output(t)
-    rows.append((t,) + y_plant + y_ctrl + y_wind)
+    stop = STOP
     compute = controller.compute
     wind_step = wind.step
     plant_step = plant.step
     plant_outputs = plant.outputs
     stage = "wind"
-    try:
-        for k in range(n):
-            t = start_time + k * step
-            held = (y_ctrl[0], y_ctrl[1], y_ctrl[2], y_ctrl[3]) + y_wind
-            stage = "wind"
-            y_wind = wind_step(t, step)
-            stage = "controller"
-            y_ctrl = compute(t, y_plant[0], y_plant[1], y_plant[2], y_plant[3], y_plant[4],
-                             y_plant[5])
-            stage = "plant"
-            if jacobi:
-                plant_step(step, held)
-            else:
-                plant_step(step, (y_ctrl[0], y_ctrl[1], y_ctrl[2], y_ctrl[3]) + y_wind)
-            y_plant = plant_outputs()
-            if (k + 1) % record_every == 0:
-                rows.append((start_time + (k + 1) * step,) + y_plant + y_ctrl + y_wind)
-            if progress is not None and k % 1000 == 0:
-                progress(k, n)
-    except QuadFmuError as err:
-        raise SimulationError(
-            f"{stage} failed at t = {t!r} s (step {k}): {err}", result=result) from err
+    k = 0
+    with stop_on_signals(), recorder.recording(columns, meta) as rec:
+        record_row = rec.record
+        y_plant = plant.outputs()
+        y_ctrl = controller.compute(t, *y_plant[:6])
+        y_wind = wind.output(t)
+        values = y_plant + y_ctrl + y_wind
+        record_row(t, values if pick is None else [values[i] for i in pick])
+        try:
+            for k in range(n):
+                t = start_time + k * step
+                if stop[0]:
+                    raise Interrupted(stop[0], f"at t = {t!r} s")
+                held = (y_ctrl[0], y_ctrl[1], y_ctrl[2], y_ctrl[3]) + y_wind
+                stage = "wind"
+                y_wind = wind_step(t, step)
+                stage = "controller"
+                y_ctrl = compute(t, y_plant[0], y_plant[1], y_plant[2], y_plant[3], y_plant[4],
+                                 y_plant[5])
+                stage = "plant"
+                if jacobi:
+                    plant_step(step, held)
+                else:
+                    plant_step(step, (y_ctrl[0], y_ctrl[1], y_ctrl[2], y_ctrl[3]) + y_wind)
+                y_plant = plant_outputs()
+                if (k + 1) % record_every == 0:
+                    stage = "recording"
+                    values = y_plant + y_ctrl + y_wind
+                    record_row(start_time + (k + 1) * step,
+                               values if pick is None else [values[i] for i in pick])
+                if progress is not None and k % 1000 == 0:
+                    progress(k, n)
+        except ResultsWriteError:
+            raise
+        except QuadFmuError as err:
+            raise SimulationError(f"{stage} failed at t = {t!r} s (step {k}): {err}") from err
     if progress is not None:
         progress(n, n)
-    return result
+    return recorder.result
+
+
+def _selection(record: Iterable[str] | None) -> tuple[tuple[str, ...], list[int] | None]:
+    """The recorded columns and their indices among the outputs (None: all of them)."""
+    if record is None:
+        return COLUMNS, None
+    wanted = set(record) - {"time"}
+    unknown = sorted(wanted - set(COLUMNS))
+    if unknown:
+        raise ParameterError(f"cannot record {', '.join(unknown)}: not an output; "
+                             f"outputs: {', '.join(COLUMNS[1:])}")
+    pick = [i - 1 for i, c in enumerate(COLUMNS) if c in wanted]
+    return ("time",) + tuple(COLUMNS[i + 1] for i in pick), pick

@@ -31,8 +31,9 @@ from typing import Any
 from quadfmu.fmi.contract import ContractError, check_model_description
 from quadfmu.fmi.instance import STATUS, Component, Message, route_messages, typed_value
 from quadfmu.fmi.ssp import ComponentSpec, SspError, read_system
+from quadfmu.interrupt import STOP, Interrupted, check, stop_on_signals
 from quadfmu.models.errors import ParameterError, SimulationError
-from quadfmu.results import Result
+from quadfmu.results import Recorder, Result
 
 GS_ORDER = ("wind", "controller", "plant")
 """Default Gauss-Seidel order of the quadrotor system (components not named here follow)."""
@@ -46,19 +47,25 @@ def _order(names: list[str], connections: list[tuple[str, str, str, str]]) -> li
     return [n for n in names if n not in fed] + [n for n in names if n in fed]
 
 
+@stop_on_signals()
 def simulate_system(ssp: str | Path, stop_time: float | None = None, step: float | None = None,
                     parameters: Mapping[str, Any] | None = None,
                     plant_fmu: str | Path | None = None, algorithm: str = "gauss-seidel",
                     record: Iterable[str] | None = None, record_every: int = 1,
                     progress: Callable[[int, int], None] | None = None,
                     logger: Callable[[Message], None] | None = None,
-                    start_time: float | None = None) -> Result:
+                    start_time: float | None = None,
+                    recorder: Recorder | None = None) -> Result | None:
     """Run the system of an SSP and return the recorded outputs (see the module docstring).
 
     ``parameters`` are overrides ``{"controller.rho": "10", ...}`` applied after the .ssv
     sets. ``record`` selects columns (``plant.theta``, ...; default: every Real output).
+    The values go to ``recorder`` (default: one that keeps everything in memory); the
+    result is what it keeps (None if it keeps nothing).
     ``logger`` receives every FMU message (default: warnings and errors go to stderr).
-    Time is ``start_time + k * step``; both default to the SSD's DefaultExperiment."""
+    Time is ``start_time + k * step``; both default to the SSD's DefaultExperiment.
+    A SIGINT or SIGTERM stops the run at the next communication point with
+    :class:`~quadfmu.interrupt.Interrupted` (the partial result in its ``result``)."""
     from quadfmu.engine import step_count
 
     if algorithm not in ("gauss-seidel", "jacobi"):
@@ -74,9 +81,9 @@ def simulate_system(ssp: str | Path, stop_time: float | None = None, step: float
         elif msg.status not in ("ok",):
             print(str(msg), file=sys.stderr)
 
+    recorder = recorder if recorder is not None else Recorder()
     system = read_system(ssp, plant_fmu)
     components: list[Component] = []
-    result: Result | None = None
     route_messages(on_message)
     try:
         t0 = system.start_time if start_time is None else float(start_time)
@@ -131,8 +138,14 @@ def simulate_system(ssp: str | Path, stop_time: float | None = None, step: float
                     recorded.append((c, i))
             c.sources = [(by_name[a], by_name[a].out_names.index(ac)) for _, a, ac in consumers[c.name]]
         columns = ["time"] + [f"{c.name}.{c.out_names[i]}" for c, i in recorded]
-        result = Result(columns, meta={"engine": "fmpy", "algorithm": algorithm, "step": h,
-                                       "stop_time": stop, "ssp": str(ssp), "log": messages})
+        signals = {f"{c.name}.{c.out_names[i]}": (c.var[c.out_names[i]].unit or "",
+                                                  c.var[c.out_names[i]].description or "")
+                   for c, i in recorded}
+        meta: dict[str, Any] = {"engine": "fmpy", "algorithm": algorithm, "step": h,
+                                "start_time": t0, "stop_time": stop, "record_every": record_every,
+                                "ssp": str(ssp), "log": messages}
+        if plant_fmu is not None:
+            meta["plant"] = str(plant_fmu)
         # parameters: .ssv sets, then overrides
         values: dict[str, dict[str, Any]] = {c.name: {} for c in components}
         skipped: list[str] = []
@@ -166,7 +179,11 @@ def simulate_system(ssp: str | Path, stop_time: float | None = None, step: float
         if skipped:
             print(f"quadfmu: {len(skipped)} parameter(s) the plant FMU lacks were skipped: "
                   f"{', '.join(skipped)}", file=sys.stderr)
-        result.meta["skipped_parameters"] = skipped
+        meta["skipped_parameters"] = skipped
+        meta["parameters"] = {f"{comp}.{name}": value for comp, vals in values.items()
+                              for name, value in vals.items()}
+        check("before the run")
+        recorder.start(columns, meta, signals)
         # instantiate, set parameters, initialize with output -> input propagation
         call = "fmi2Instantiate"
         current = components[0]
@@ -205,13 +222,13 @@ def simulate_system(ssp: str | Path, stop_time: float | None = None, step: float
             raise
         except Exception as err:
             current.failed = True
-            raise SimulationError(_describe(current, call, t0, err, messages), result=result) from None
-        result.rows.append((t0,) + tuple(c.out_vals[i] for c, i in recorded))
-        _loop(order, recorded, result, t0, h, n_steps, algorithm == "jacobi", record_every,
-              progress, messages)
-    except SimulationError as err:
-        if err.result is None:
-            err.result = result
+            raise SimulationError(_describe(current, call, t0, err, messages)) from None
+        recorder.record(t0, [c.out_vals[i] for c, i in recorded])
+        _loop(order, recorded, recorder.record, t0, h, n_steps, algorithm == "jacobi",
+              record_every, progress, messages)
+        recorder.finish()
+    except BaseException as err:
+        recorder.stopped_by(err)  # partial files, the partial result in err.result
         raise
     finally:
         for c in components:
@@ -220,7 +237,7 @@ def simulate_system(ssp: str | Path, stop_time: float | None = None, step: float
         for c in components:
             shutil.rmtree(c.unzipdir, ignore_errors=True)
         shutil.rmtree(system.workdir, ignore_errors=True)
-    return result
+    return recorder.result
 
 
 def _set_inputs(c: Component) -> None:
@@ -248,7 +265,8 @@ def _describe(c: Component, call: str, t: float, err: Exception, messages: list[
     return text
 
 
-def _loop(order: list[Component], recorded: list[tuple[Component, int]], result: Result,
+def _loop(order: list[Component], recorded: list[tuple[Component, int]],
+          record: Callable[[float, list[float]], None],
           t0: float, h: float, n: int, jacobi: bool, record_every: int,
           progress: Callable[[int, int], None] | None, messages: list[Message]) -> None:
     """The stepping loop: raw ctypes calls over preallocated buffers, status checked here.
@@ -264,7 +282,7 @@ def _loop(order: list[Component], recorded: list[tuple[Component, int]], result:
         links = _runs([(index[id(src)], j) for src, j in c.sources])
         plan.append((k, c, c.slave.component, dll.fmi2SetReal, dll.fmi2DoStep, dll.fmi2GetReal,
                      c.in_vrs, c.in_vals, c.n_in, c.out_vrs, c.out_vals, c.n_out, links))
-    rows = result.rows
+    stop = STOP
     # recording: whole components in column order are concatenated; otherwise by index
     comps_in_columns = []
     for c, i in recorded:
@@ -284,6 +302,8 @@ def _loop(order: list[Component], recorded: list[tuple[Component, int]], result:
     try:
         for step_no in range(n):
             t = t0 + step_no * h
+            if stop[0]:
+                raise Interrupted(stop[0], f"at t = {t!r} s")
             if jacobi:
                 for _k, c, comp, set_real, _, _, in_vrs, in_vals, n_in, _, _, _, links in plan:  # noqa: B007
                     if n_in:
@@ -332,23 +352,20 @@ def _loop(order: list[Component], recorded: list[tuple[Component, int]], result:
                     if not isfinite(sum(vals)):
                         _check_finite(c, t + h)
             if (step_no + 1) % record_every == 0:
-                row = [t0 + (step_no + 1) * h]
                 if whole:
+                    row = []
                     for k in rec_whole:
                         row += latest[k]
                 else:
-                    row += [latest[k][i] for k, i in rec_pick]
-                rows.append(tuple(row))
+                    row = [latest[k][i] for k, i in rec_pick]
+                record(t0 + (step_no + 1) * h, row)
             if progress is not None and step_no % 1000 == 0:
                 progress(step_no, n)
     except _FmiCallError as failed:
         c.failed = True
         label = STATUS[failed.status] if 0 <= failed.status < len(STATUS) else str(failed.status)
         raise SimulationError(_describe(c, failed.call, t, RuntimeError(f"status {label}"),
-                                        messages), result=result) from None
-    except SimulationError as err:
-        err.result = result
-        raise
+                                        messages)) from None
     if progress is not None:
         progress(n, n)
 
@@ -376,7 +393,8 @@ def simulate_open_loop(fmu: str | Path, inputs: Callable[[float], Mapping[str, f
                        stop_time: float, step: float, parameters: Mapping[str, Any] | None = None,
                        name: str = "plant", record: Iterable[str] | None = None,
                        start_time: float = 0.0, skip_missing_parameters: bool = False,
-                       logger: Callable[[Message], None] | None = None) -> Result:
+                       logger: Callable[[Message], None] | None = None,
+                       recorder: Recorder | None = None) -> Result | None:
     """Run one FMU with its inputs given by ``inputs(t) -> {name: value}``, sampled at each
     communication point t_k and held over the step (the master's semantics).
 
@@ -396,9 +414,9 @@ def simulate_open_loop(fmu: str | Path, inputs: Callable[[float], Mapping[str, f
         elif msg.status != "ok":
             print(str(msg), file=sys.stderr)
 
+    recorder = recorder if recorder is not None else Recorder()
     workdir = Path(tempfile.mkdtemp(prefix="quadfmu_open_"))
     comp: Component | None = None
-    result: Result | None = None
     route_messages(on_message)
     try:
         path = Path(fmu)
@@ -429,9 +447,13 @@ def simulate_open_loop(fmu: str | Path, inputs: Callable[[float], Mapping[str, f
                 known = sorted(x.name for x in comp.md.modelVariables if x.causality == "parameter")
                 raise ParameterError(f"unknown parameter {key!r} of {path.name}; known: {', '.join(known)}")
             values[key] = typed_value(v.type, text, f"{name}.{key}")
-        result = Result(["time"] + [f"{name}.{o}" for o in outs],
-                        meta={"engine": "fmpy-open-loop", "fmu": str(path), "log": messages,
-                              "skipped_parameters": skipped})
+        recorder.start(["time"] + [f"{name}.{o}" for o in outs],
+                       {"engine": "fmpy-open-loop", "fmu": str(path), "log": messages,
+                        "skipped_parameters": skipped, "step": step, "start_time": start_time,
+                        "stop_time": stop_time, "parameters": values},
+                       {f"{name}.{o}": (comp.var[o].unit or "", comp.var[o].description or "")
+                        for o in outs})
+        record = recorder.record
         slave = None
         call, t = "fmi2Instantiate", start_time
         try:
@@ -453,7 +475,7 @@ def simulate_open_loop(fmu: str | Path, inputs: Callable[[float], Mapping[str, f
             call = "fmi2GetReal"
             slave.fmi2GetReal(slave.component, comp.out_vrs, comp.n_out, comp.out_vals)
             _check_finite(comp, t)
-            result.rows.append((start_time,) + tuple(comp.out_vals[:]))
+            record(start_time, comp.out_vals[:])
             for k in range(n_steps):
                 t = start_time + k * step
                 u = inputs(t)
@@ -467,17 +489,20 @@ def simulate_open_loop(fmu: str | Path, inputs: Callable[[float], Mapping[str, f
                 vals = comp.out_vals[:]
                 if not math.isfinite(sum(vals)):
                     _check_finite(comp, t + step)
-                result.rows.append((start_time + (k + 1) * step,) + tuple(vals))
-        except SimulationError as err:
+                record(start_time + (k + 1) * step, vals)
+        except SimulationError:
             comp.failed = True
-            err.result = result
             raise
         except Exception as err:
             comp.failed = True
-            raise SimulationError(_describe(comp, call, t, err, messages), result=result) from None
+            raise SimulationError(_describe(comp, call, t, err, messages)) from None
+        recorder.finish()
+    except BaseException as err:
+        recorder.stopped_by(err)
+        raise
     finally:
         if comp is not None:
             comp.close()
         route_messages(None)
         shutil.rmtree(workdir, ignore_errors=True)
-    return result
+    return recorder.result

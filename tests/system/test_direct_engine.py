@@ -20,7 +20,10 @@ from quadfmu.studies.metrics import compute_metrics
 
 ROOT = Path(__file__).resolve().parents[2]
 CORE_MODULES = ("models/errors", "models/params", "models/plant", "models/controller",
-                "models/trajectory", "models/wind", "models/scenario", "engine", "results")
+                "models/trajectory", "models/wind", "models/scenario", "engine", "interrupt",
+                "results/__init__", "results/table", "results/recorder")
+"""The direct engine and what it records with: the standard library only. The writers
+(results/files.py) bring numpy and pyarrow, and only a run that writes a file imports them."""
 
 
 @pytest.fixture(scope="module")
@@ -151,8 +154,10 @@ def test_core_runtime_imports_only_the_standard_library():
         third_party = {n for n in _imports(ROOT / "quadfmu" / f"{mod}.py")
                        if n != "quadfmu" and n not in sys.stdlib_module_names}
         assert not third_party, f"quadfmu/{mod}.py imports {third_party}"
-    code = ("import sys, quadfmu.engine as e; e.simulate_direct(stop_time=0.01); "
-            "bad = [m for m in ('numpy', 'scipy', 'fmpy', 'pythonfmu', 'matplotlib') "
+    code = ("import sys, quadfmu.engine as e; from quadfmu.results import Recorder; "
+            "e.simulate_direct(stop_time=0.01); "
+            "e.simulate_direct(stop_time=0.01, recorder=Recorder(chunk_rows=3), record=['plant.theta']); "
+            "bad = [m for m in ('numpy', 'pyarrow', 'scipy', 'fmpy', 'pythonfmu', 'matplotlib') "
             "if m in sys.modules]; print(bad)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          cwd=ROOT, check=True)

@@ -21,7 +21,7 @@ from quadfmu.fmi.master import simulate_system
 from quadfmu.fmi.ssp import SspError
 from quadfmu.models.errors import ParameterError, SimulationError
 from quadfmu.models.scenario import Scenario
-from quadfmu.results import Result, max_abs_difference
+from quadfmu.results import Result, max_abs_difference, read
 from quadfmu.studies.metrics import compute_metrics
 
 FMPY = str(Path(sys.executable).parent / "fmpy")
@@ -161,12 +161,14 @@ def test_nan_from_a_plant_stops_the_run_and_keeps_the_rows(built, tmp_path):
     assert "plant" in text and "t = " in text
     partial = info.value.result
     assert isinstance(partial, Result) and 1 < len(partial) < 10_001
-    out = tmp_path / "partial.csv"
+    out = tmp_path / "run.csv"
     rc = main(["simulate", str(built.ssp), "--output", str(out), "--quiet", "--stop-time", "10"]
               + [a for k, v in params.items() for a in ("--param", f"{k}={v}")])
     assert rc == 1
-    with out.open() as fh:
-        assert len(list(csv.reader(fh))) == len(partial) + 1
+    assert not out.exists()  # the rows went to run.partial.csv, with the reason
+    written = read(tmp_path / "run.partial.csv")
+    assert len(written) == len(partial) and "plant: output phi is nan" in written.meta["partial"]
+    assert written.rows[-1] == partial.rows[-1]
 
 
 def test_plant_swap_runs_an_independent_plant(built, euler_plants, capsys):
@@ -216,7 +218,7 @@ def test_cli_runs_the_fmu_system_and_draws_the_plot(built, tmp_path):
     rc = main(["simulate", str(built.ssp), "--stop-time", "5", "--output", str(csv_path),
                "--plot", str(png), "--quiet"])
     assert rc == 0
-    res = Result.read_csv(csv_path)
+    res = read(csv_path)
     assert res.names == COLUMNS and len(res) == 5001
     assert png.stat().st_size > 20_000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(["simulate", str(tmp_path / "nope.ssp"), "--quiet"]) == 1

@@ -1,0 +1,332 @@
+"""Results files: CSV and Parquet writers chosen by the extension, atomic output, and
+:func:`read`.
+
+Every file is written to a temporary file beside its target (``.NAME.EXT.XXXX.tmp``) and
+renamed at the end, so the target is either the previous file or the complete new one. A run
+that fails or is interrupted renames what it wrote to ``NAME.partial.EXT`` instead, with the
+reason:
+
+* CSV: one trailing line ``# partial: <reason>``. ``read`` and ``pandas.read_csv(path,
+  comment="#")`` skip it; a complete CSV has no comment line;
+* Parquet: the ``quadfmu.partial`` key of the file's key-value metadata
+  (``pyarrow.parquet.read_metadata(path).metadata``).
+
+CSV holds the shortest decimal representation of every float that reads back to the same
+double (Arrow's formatter, the same digits as Python's ``repr``): lossless, and written in C.
+Parquet columns are float64; each field carries its ``unit`` and ``description`` and the
+schema's ``quadfmu`` key holds the run's metadata as JSON (engine, algorithm, step, times,
+parameters, the project version).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import tempfile
+from array import array
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.csv as pacsv
+import pyarrow.parquet as pq
+
+import quadfmu
+from quadfmu.models.errors import QuadFmuError
+from quadfmu.results.recorder import ResultsWriteError
+from quadfmu.results.table import Result
+
+FORMATS = (".csv", ".parquet")
+"""Extensions of the results files, each with its writer."""
+
+PARTIAL_PREFIX = "# partial: "
+"""Start of the trailing line of a partial CSV."""
+
+META_KEY = b"quadfmu"
+PARTIAL_KEY = "quadfmu.partial"
+
+_META_FIELDS = ("engine", "algorithm", "step", "start_time", "stop_time", "record_every", "ssp",
+                "plant", "fmu", "parameters", "skipped_parameters")
+"""Keys of a run's ``meta`` that go into a Parquet file."""
+
+_ROW_GROUP_ROWS = 16384
+"""Rows per Parquet row group (chunks are gathered up to this)."""
+
+
+class ResultsFileError(QuadFmuError):
+    """A results file is missing, not one of ours, or malformed; the message names it."""
+
+
+def partial_path(target: str | Path) -> Path:
+    """``NAME.EXT`` -> ``NAME.partial.EXT``: where a run that did not finish writes."""
+    target = Path(target)
+    return target.with_name(f"{target.stem}.partial{target.suffix}")
+
+
+def writer_for(target: str | Path) -> _FileWriter:
+    """The writer of ``target``'s format (by its extension)."""
+    target = Path(target)
+    kind = target.suffix.lower()
+    if kind == ".csv":
+        return CsvWriter(target)
+    if kind == ".parquet":
+        return ParquetWriter(target)
+    raise ResultsFileError(f"{target}: unsupported results format {target.suffix or '(none)'!r}; "
+                           f"use {' or '.join(FORMATS)}")
+
+
+class _FileWriter:
+    """A results file written to a temporary file beside ``target`` (the Writer protocol of
+    :mod:`quadfmu.results.recorder`)."""
+
+    def __init__(self, target: Path) -> None:
+        self.target = target
+        self.tmp: Path | None = None
+        self.columns: tuple[str, ...] = ()
+
+    def open(self, columns: tuple[str, ...], meta: Mapping[str, Any],
+             signals: Mapping[str, tuple[str, str]]) -> None:
+        self.columns = tuple(columns)
+        try:
+            self.target.parent.mkdir(parents=True, exist_ok=True)
+            fd, name = tempfile.mkstemp(dir=self.target.parent, prefix=f".{self.target.name}.",
+                                        suffix=".tmp")
+            os.close(fd)
+            self.tmp = Path(name)
+            self._open(meta, signals)
+        except OSError as err:
+            self.discard()
+            raise ResultsWriteError(f"cannot write {self.target}: {err}") from None
+
+    def write(self, chunk: memoryview, rows: int) -> None:
+        n = len(self.columns)
+        block = np.frombuffer(chunk, dtype=np.float64, count=rows * n).reshape(rows, n)
+        self.write_columns(np.ascontiguousarray(block.T))
+
+    def write_columns(self, columns: Sequence[Any]) -> None:
+        """Equal-length float64 columns (buffers: numpy arrays, ``array('d')``), in order."""
+        self._write(pa.RecordBatch.from_arrays([_float64(c) for c in columns], schema=self._schema))
+
+    def _write(self, batch: pa.RecordBatch) -> None:
+        raise NotImplementedError
+
+    def close(self, partial: str | None) -> Path:
+        assert self.tmp is not None, "close() before open()"
+        final = self.target if partial is None else partial_path(self.target)
+        self._close(partial)
+        os.chmod(self.tmp, 0o666 & ~_UMASK)
+        os.replace(self.tmp, final)
+        self.tmp = None
+        return final
+
+    def discard(self) -> None:
+        try:
+            self._abandon()
+        except Exception:  # noqa: S110 - removing a half-written file whatever state it is in
+            pass
+        if self.tmp is not None:
+            self.tmp.unlink(missing_ok=True)
+            self.tmp = None
+
+    def _open(self, meta: Mapping[str, Any], signals: Mapping[str, tuple[str, str]]) -> None:
+        raise NotImplementedError
+
+    def _close(self, partial: str | None) -> None:
+        raise NotImplementedError
+
+    def _abandon(self) -> None:
+        raise NotImplementedError
+
+
+class CsvWriter(_FileWriter):
+    """A ``time,<component>.<variable>,...`` header, then one line per communication point."""
+
+    def _open(self, meta: Mapping[str, Any], signals: Mapping[str, tuple[str, str]]) -> None:
+        self._schema = pa.schema([pa.field(c, pa.float64()) for c in self.columns])
+        plain = all(c and not set(c) & set(',"\r\n') for c in self.columns)
+        options = pacsv.WriteOptions(quoting_header="none" if plain else "needed",
+                                     quoting_style="none", batch_size=4096)
+        self._sink = pa.OSFile(str(self.tmp), "wb")
+        self._csv = pacsv.CSVWriter(self._sink, self._schema, write_options=options)
+
+    def _write(self, batch: pa.RecordBatch) -> None:
+        self._csv.write_batch(batch)
+
+    def _close(self, partial: str | None) -> None:
+        self._csv.close()
+        if partial is not None:
+            self._sink.write(f"{PARTIAL_PREFIX}{_one_line(partial)}\n".encode())
+        self._sink.close()
+
+    def _abandon(self) -> None:
+        if getattr(self, "_sink", None) is not None and not self._sink.closed:
+            self._sink.close()
+
+
+class ParquetWriter(_FileWriter):
+    """float64 columns with unit and description, the run's metadata in the schema."""
+
+    def _open(self, meta: Mapping[str, Any], signals: Mapping[str, tuple[str, str]]) -> None:
+        fields = []
+        for c in self.columns:
+            unit, description = signals.get(c, ("", ""))
+            fields.append(pa.field(c, pa.float64(), nullable=False,
+                                   metadata={"unit": unit or "", "description": description or ""}))
+        run = {k: meta[k] for k in _META_FIELDS if k in meta}
+        run["quadfmu_version"] = quadfmu.__version__
+        self._schema = pa.schema(fields, metadata={META_KEY: json.dumps(run, default=_jsonable)})
+        self._pq = pq.ParquetWriter(str(self.tmp), self._schema, compression="zstd",
+                                    use_dictionary=False, use_byte_stream_split=True)
+        self._pending: list[pa.RecordBatch] = []
+        self._pending_rows = 0
+
+    def _write(self, batch: pa.RecordBatch) -> None:
+        self._pending.append(batch)
+        self._pending_rows += batch.num_rows
+        if self._pending_rows >= _ROW_GROUP_ROWS:
+            self._write_pending()
+
+    def _write_pending(self) -> None:
+        if self._pending:
+            self._pq.write_table(pa.Table.from_batches(self._pending, schema=self._schema),
+                                 row_group_size=max(self._pending_rows, 1))
+        self._pending, self._pending_rows = [], 0
+
+    def _close(self, partial: str | None) -> None:
+        self._write_pending()
+        if partial is not None:
+            self._pq.add_key_value_metadata({PARTIAL_KEY: _one_line(partial)})
+        self._pq.close()
+
+    def _abandon(self) -> None:
+        if getattr(self, "_pq", None) is not None:
+            self._pq.close()
+
+
+def write_result(result: Result, target: str | Path,
+                 signals: Mapping[str, tuple[str, str]] | None = None) -> Path:
+    """Write a :class:`Result` to ``target`` (format by extension), atomically; a result
+    whose ``meta`` has ``partial`` is written as such, to ``NAME.partial.EXT``."""
+    writer = writer_for(target)
+    writer.open(result.names, result.meta, {**result.meta.get("signals", {}), **(signals or {})})
+    try:
+        if len(result):
+            writer.write_columns([result.buffer(n) for n in result.names])
+        return writer.close(result.meta.get("partial"))
+    except BaseException:
+        writer.discard()
+        raise
+
+
+def read(path: str | Path, columns: Iterable[str] | None = None) -> Result:
+    """A results file written by quadfmu (.csv or .parquet), as a :class:`Result`.
+
+    ``meta`` has ``partial`` (the reason) for a partial file, and for Parquet the run's
+    metadata and ``signals`` ({column: (unit, description)}). ``columns`` reads only those
+    (and ``time``)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ResultsFileError(f"results file {path} does not exist")
+    kind = path.suffix.lower()
+    wanted = None if columns is None else ["time"] + [c for c in columns if c != "time"]
+    try:
+        if kind == ".csv":
+            table, meta = _read_csv(path, wanted)
+        elif kind == ".parquet":
+            table, meta = _read_parquet(path, wanted)
+        else:
+            raise ResultsFileError(f"{path}: unsupported results format {path.suffix or '(none)'!r}; "
+                                   f"use {' or '.join(FORMATS)}")
+    except (pa.ArrowException, OSError, ValueError, KeyError) as err:
+        raise ResultsFileError(f"{path}: not a readable quadfmu results file: {err}") from None
+    names = table.column_names
+    if not names or names[0] != "time":
+        raise ResultsFileError(f"{path}: the first column must be 'time', got {names[:1]}")
+    cols = []
+    for name, col in zip(names, table.columns):
+        if col.type != pa.float64() or col.null_count:
+            raise ResultsFileError(f"{path}: column {name!r} is not all numbers ({col.type})")
+        values = np.ascontiguousarray(col.to_numpy(), dtype=np.float64)
+        buf = array("d")
+        buf.frombytes(memoryview(values).cast("B"))
+        cols.append(buf)
+    return Result.from_columns(names, cols, meta)
+
+
+def _read_csv(path: Path, wanted: list[str] | None) -> tuple[pa.Table, dict[str, Any]]:
+    meta: dict[str, Any] = {}
+    size = path.stat().st_size
+    with path.open("rb") as fh:
+        header = fh.readline()
+        if not header.strip():
+            raise ResultsFileError(f"results file {path} is empty")
+        fh.seek(max(len(header), size - 65536))
+        tail = fh.read()
+    end = size
+    lines = tail.rstrip(b"\n").rsplit(b"\n", 1)
+    last = lines[-1]
+    if last.startswith(b"#"):
+        text = last.decode("utf-8", "replace")
+        meta["partial"] = text[len(PARTIAL_PREFIX):] if text.startswith(PARTIAL_PREFIX) else text[1:].strip()
+        end = size - len(tail) + (len(lines[0]) + 1 if len(lines) == 2 else 0)
+    names = next(csv.reader([header.decode("utf-8", "replace").rstrip("\r\n")]))
+    types = {n: pa.float64() for n in names}
+    with pa.memory_map(str(path)) as mm:
+        body = mm.read_buffer(end)
+        table = pacsv.read_csv(
+            pa.BufferReader(body),
+            read_options=pacsv.ReadOptions(column_names=names, skip_rows=1),
+            convert_options=pacsv.ConvertOptions(column_types=types, null_values=[],
+                                                 strings_can_be_null=False,
+                                                 include_columns=wanted))
+    return table, meta
+
+
+def _read_parquet(path: Path, wanted: list[str] | None) -> tuple[pa.Table, dict[str, Any]]:
+    pfile = pq.ParquetFile(str(path))
+    table = pfile.read(columns=wanted)
+    schema = pfile.schema_arrow
+    meta: dict[str, Any] = {}
+    raw = (schema.metadata or {}).get(META_KEY)
+    if raw:
+        meta.update(json.loads(raw))
+    meta["signals"] = {f.name: ((f.metadata or {}).get(b"unit", b"").decode(),
+                                (f.metadata or {}).get(b"description", b"").decode()) for f in schema}
+    extra = pfile.metadata.metadata or {}
+    if PARTIAL_KEY.encode() in extra:
+        meta["partial"] = extra[PARTIAL_KEY.encode()].decode()
+    return table, meta
+
+
+def _float64(values: Any) -> pa.Array:
+    """A float64 Arrow array over a buffer of doubles, without a copy (and without
+    ``pa.array``, whose check for pandas objects imports pandas: 0.3 s)."""
+    view = memoryview(values)
+    return pa.Array.from_buffers(pa.float64(), view.nbytes // 8, [None, pa.py_buffer(view)])
+
+
+def _one_line(text: str) -> str:
+    return " | ".join(part.strip() for part in str(text).splitlines() if part.strip())
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return repr(value)
+    if isinstance(value, Path):
+        return str(value)
+    return repr(value)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _umask()
+"""The process's umask, read once (reading it means setting it): a results file gets the
+permissions a plain ``open`` would give, not mkstemp's 0600."""
