@@ -137,16 +137,16 @@ def check_output(path: str | Path, flag: str, formats: Iterable[str],
     (``reads``: the SSP, an FMU, another output), or a folder it cannot create files in."""
     target = Path(path)
     formats = tuple(formats)
-    if target.suffix.lower() not in formats:
-        raise OutputPathError(f"{flag} {path}: unsupported extension {target.suffix or '(none)'!r}; "
-                              f"use one of {', '.join(formats)}")
     if target.is_dir():
         raise OutputPathError(f"{flag} {path} is a directory")
     if target.exists() and not target.is_file():
         raise OutputPathError(f"{flag} {path} exists and is not a regular file")
     for other in reads:
         if _same_file(target, Path(other)):
-            raise OutputPathError(f"{flag} {path} is {other}, which the run reads or writes itself")
+            raise OutputPathError(f"{flag} {path} is {other}, which this run reads or writes")
+    if target.suffix.lower() not in formats:
+        raise OutputPathError(f"{flag} {path}: unsupported extension {target.suffix or '(none)'!r}; "
+                              f"use one of {', '.join(formats)}")
     folder = target.parent
     while not folder.exists():
         folder = folder.parent

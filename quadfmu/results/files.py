@@ -21,6 +21,7 @@ parameters, the project version).
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import os
@@ -147,10 +148,11 @@ class CsvWriter(_FileWriter):
 
     def _open(self, meta: Mapping[str, Any], signals: Mapping[str, tuple[str, str]]) -> None:
         self._schema = pa.schema([pa.field(c, pa.float64()) for c in self.columns])
-        plain = all(c and not set(c) & set(',"\r\n') for c in self.columns)
-        options = pacsv.WriteOptions(quoting_header="none" if plain else "needed",
-                                     quoting_style="none", batch_size=4096)
+        header = io.StringIO()
+        csv.writer(header, lineterminator="\n").writerow(self.columns)  # quoted only if need be
         self._sink = pa.OSFile(str(self.tmp), "wb")
+        self._sink.write(header.getvalue().encode())
+        options = pacsv.WriteOptions(include_header=False, quoting_style="none", batch_size=4096)
         self._csv = pacsv.CSVWriter(self._sink, self._schema, write_options=options)
 
     def _write(self, batch: pa.RecordBatch) -> None:

@@ -34,6 +34,9 @@ from quadfmu.results.table import Result, _check_names
 CHUNK_ROWS = 4096
 """Rows per chunk: 1.6 MB for the system's 51 columns."""
 
+TIME_SIGNAL = ("s", "Communication point t_k = t_0 + k h")
+"""Unit and description of the ``time`` column."""
+
 _QUEUE_CHUNKS = 4
 """Chunks waiting for the writer thread at most; then the run waits for it."""
 
@@ -145,6 +148,7 @@ class Recorder:
         self.meta = {**dict(meta or {}), **self.meta}
         for name, info in (signals or {}).items():
             self.signals.setdefault(name, info)
+        self.signals.setdefault("time", TIME_SIGNAL)
         self._row_bytes = 8 * n
         self._cap = self._row_bytes * self.chunk_rows
         self._buf = bytearray(self._cap)
