@@ -33,8 +33,6 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.csv as pacsv
-import pyarrow.parquet as pq
 
 import quadfmu
 from quadfmu.models.errors import QuadFmuError
@@ -152,6 +150,8 @@ class CsvWriter(_FileWriter):
         csv.writer(header, lineterminator="\n").writerow(self.columns)  # quoted only if need be
         self._sink = pa.OSFile(str(self.tmp), "wb")
         self._sink.write(header.getvalue().encode())
+        import pyarrow.csv as pacsv  # here, not at the top: each format imports only its own
+
         options = pacsv.WriteOptions(include_header=False, quoting_style="none", batch_size=4096)
         self._csv = pacsv.CSVWriter(self._sink, self._schema, write_options=options)
 
@@ -181,6 +181,8 @@ class ParquetWriter(_FileWriter):
         run = {k: meta[k] for k in _META_FIELDS if k in meta}
         run["quadfmu_version"] = quadfmu.__version__
         self._schema = pa.schema(fields, metadata={META_KEY: json.dumps(run, default=_jsonable)})
+        import pyarrow.parquet as pq
+
         self._pq = pq.ParquetWriter(str(self.tmp), self._schema, compression="zstd",
                                     use_dictionary=False, use_byte_stream_split=True)
         self._pending: list[pa.RecordBatch] = []
@@ -260,6 +262,8 @@ def read(path: str | Path, columns: Iterable[str] | None = None) -> Result:
 
 
 def _read_csv(path: Path, wanted: list[str] | None) -> tuple[pa.Table, dict[str, Any]]:
+    import pyarrow.csv as pacsv
+
     meta: dict[str, Any] = {}
     size = path.stat().st_size
     with path.open("rb") as fh:
@@ -289,6 +293,8 @@ def _read_csv(path: Path, wanted: list[str] | None) -> tuple[pa.Table, dict[str,
 
 
 def _read_parquet(path: Path, wanted: list[str] | None) -> tuple[pa.Table, dict[str, Any]]:
+    import pyarrow.parquet as pq
+
     pfile = pq.ParquetFile(str(path))
     table = pfile.read(columns=wanted)
     schema = pfile.schema_arrow

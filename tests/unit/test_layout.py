@@ -4,8 +4,9 @@
   the package's ``__init__`` (the version); its adapter runtime (``slave.py``) also PythonFMU.
 * The models import nothing from the host side: not the FMI layer, the studies, the engine,
   the results or the CLI.
-* The FMI layer (``quadfmu/fmi/``), the engine and the results import no study; nothing but the
-  CLI imports the CLI.
+* The FMI layer (``quadfmu/fmi/``), the engine, the results and the interrupt flag import no
+  study; nothing but the CLI imports the CLI and its ``simulate`` command module; the results
+  and the interrupt flag import neither the engine nor the FMI layer.
 * No import cycle anywhere in the package, counting the imports inside functions.
 
 docs/design.md opens with the same map in words.
@@ -81,7 +82,8 @@ SHIPPED_MODULES = {n for n in MODULES if n == "quadfmu" or n.startswith(f"quadfm
 
 def test_the_tree_has_the_layers_the_design_map_names():
     assert {"quadfmu.models", "quadfmu.fmi", "quadfmu.studies", "quadfmu.studies.report",
-            "quadfmu.engine", "quadfmu.results", "quadfmu.cli"} <= set(MODULES)
+            "quadfmu.engine", "quadfmu.interrupt", "quadfmu.results", "quadfmu.results.recorder",
+            "quadfmu.results.files", "quadfmu.cli", "quadfmu.simulate"} <= set(MODULES)
 
 
 def test_what_the_fmus_bundle_is_exactly_the_shipped_subpackage():
@@ -106,10 +108,13 @@ def test_only_the_adapter_runtime_knows_pythonfmu():
 
 
 @pytest.mark.parametrize("layer, forbidden", [
-    ("quadfmu.fmi", ("quadfmu.studies", "quadfmu.cli")),
-    ("quadfmu.engine", ("quadfmu.fmi", "quadfmu.studies", "quadfmu.cli")),
-    ("quadfmu.results", ("quadfmu.fmi", "quadfmu.studies", "quadfmu.cli", "quadfmu.engine")),
-    ("quadfmu.studies", ("quadfmu.cli",)),
+    ("quadfmu.fmi", ("quadfmu.studies", "quadfmu.cli", "quadfmu.simulate")),
+    ("quadfmu.engine", ("quadfmu.fmi", "quadfmu.studies", "quadfmu.cli", "quadfmu.simulate")),
+    ("quadfmu.results", ("quadfmu.fmi", "quadfmu.studies", "quadfmu.cli", "quadfmu.simulate",
+                         "quadfmu.engine", "quadfmu.interrupt")),
+    ("quadfmu.interrupt", ("quadfmu.fmi", "quadfmu.studies", "quadfmu.cli", "quadfmu.simulate",
+                           "quadfmu.engine", "quadfmu.results", "quadfmu.models")),
+    ("quadfmu.studies", ("quadfmu.cli", "quadfmu.simulate")),
 ])
 def test_a_lower_layer_imports_nothing_above_it(layer, forbidden):
     for name, targets in GRAPH.items():
