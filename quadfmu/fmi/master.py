@@ -363,6 +363,8 @@ def _loop(order: list[Component], recorded: list[tuple[Component, int]],
                 progress(step_no, n)
     except _FmiCallError as failed:
         c.failed = True
+        if stop[0]:  # a second Ctrl-C, raised inside the FMU's Python code, fails the call
+            raise Interrupted(stop[0], f"at t = {t!r} s") from None
         label = STATUS[failed.status] if 0 <= failed.status < len(STATUS) else str(failed.status)
         raise SimulationError(_describe(c, failed.call, t, RuntimeError(f"status {label}"),
                                         messages)) from None

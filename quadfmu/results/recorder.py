@@ -199,7 +199,11 @@ class Recorder:
             failure = err
         if self._queue is not None:
             self._queue.put(None)
-            self._thread.join()
+            while self._thread.is_alive():
+                try:
+                    self._thread.join()
+                except KeyboardInterrupt:  # a second Ctrl-C: the last chunks are milliseconds away
+                    partial = partial or "interrupted while finishing the file"
         if self._error is not None and failure is None:
             failure = self._wrap(*self._error)
         if failure is not None and partial is None:
