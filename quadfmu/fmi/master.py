@@ -78,7 +78,7 @@ def simulate_system(ssp: str | Path, stop_time: float | None = None, step: float
         messages.append(msg)
         if logger is not None:
             logger(msg)
-        elif msg.status not in ("ok",):
+        elif msg.status not in ("ok",) and not STOP[0]:  # after a Ctrl-C: the FMUs are not at fault
             print(str(msg), file=sys.stderr)
 
     recorder = recorder if recorder is not None else Recorder()

@@ -284,3 +284,20 @@ def test_read_names_what_is_wrong_with_a_file(tmp_path):
         read(notime)
     with pytest.raises(ResultsFileError, match="does not exist"):
         read(tmp_path / "missing.parquet")
+
+
+def test_a_second_ctrl_c_stops_at_once_and_still_blames_no_fmu(built, tmp_path):
+    out = tmp_path / "r.csv"
+    proc = subprocess.Popen([sys.executable, "-m", "quadfmu.cli", "simulate", str(built.ssp),
+                             "--stop-time", "300", "--output", str(out), "--quiet"],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_for_data(tmp_path, proc)
+    proc.send_signal(signal.SIGINT)
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr and "fmi2" not in stderr, stderr
+    assert stderr.strip().splitlines()[-1].startswith("quadfmu simulate: interrupted by SIGINT")
+    partial = read(partial_path(out))
+    assert len(partial) > 4000 and partial.meta["partial"].startswith("interrupted by SIGINT")
+    assert not out.exists() and not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
