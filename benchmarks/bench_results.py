@@ -67,12 +67,12 @@ def main() -> None:
                     return base + ["simulate", *sel, "--stop-time", f"{SIM:g}",
                                    "--output", str(work / f"r{ext}"), *extra]
                 full = [run(cmd([]), work) for _ in range(args.repeat)]
+                size = (work / f"r{ext}").stat().st_size / 1e6
                 two_rows = [run(cmd(["--decimate", "101000", "--quiet"]), work) for _ in range(args.repeat)]
                 wall, cpu = min(r[0] for r in full), min(r[1] for r in full)
                 bare = min(r[0] for r in two_rows)
                 waits = [float(m.group(1)) for r in full
                          if (m := re.search(r"([\d.]+) s of it waiting on the file", r[3]))]
-                size = (work / f"r{ext}").stat().st_size / 1e6
                 rows.append((engine, ext, wall, SIM / wall, cpu, 100.0 * (wall - bare) / wall,
                              min(waits) if waits else float("nan"), size))
         memory = []
