@@ -237,7 +237,7 @@ def section_reproduction(ctx: Context, cross: Mapping[str, Any], total: float) -
     doc.para(f"Regenerate with `quadfmu report --output-dir DIR{' --quick' if ctx.plan.quick else ''}`; "
              f"this one took {total:.0f} s of wall time for {ctx.runs.count} runs "
              f"({ctx.runs.master_time():.0f} s inside the master). The thresholds are module constants "
-             "of `quadfmu/report.py`. Environment: "
+             "of `quadfmu/studies/report/plan.py`. Environment: "
              + ", ".join(f"{k} {v}" for k, v in ctx.data["environment"].items()) + ".")
 
 
