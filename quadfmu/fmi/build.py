@@ -3,8 +3,9 @@
 PythonFMU builds each FMU from its adapter in ``components/``, with the shipped part of
 the package bundled in its resources: ``quadfmu/__init__.py`` and the whole
 ``quadfmu/models/`` folder, nothing else. :mod:`quadfmu.fmi.packaging` then finishes each
-model description and gives it a GUID derived from the FMU's content, so building the same
-sources twice gives byte-identical files.
+model description, puts the native loader of :mod:`quadfmu.fmi.loader` in front of PythonFMU's
+Linux binary (so that the FMU loads in C hosts too) and gives it a GUID derived from the FMU's
+content, so building the same sources twice gives byte-identical files.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
+from quadfmu.fmi.loader import native_loader, wrap_binary
 from quadfmu.fmi.packaging import (
     COMPONENT_DIR,
     FLAGS,
@@ -91,6 +93,10 @@ def finish_fmu(raw: Path, target: Path, table: Iterable, stop_time: float, step:
     with zipfile.ZipFile(raw) as zin:
         entries = {info.filename: zin.read(info.filename) for info in zin.infolist()
                    if not info.is_dir() and "__pycache__" not in info.filename}
+    try:  # before the GUID is derived: it covers the loader
+        wrap_binary(entries, native_loader())
+    except ValueError as err:
+        raise BuildError(f"{target.name}: {err}") from err
     payload = hashlib.sha256()
     for name in sorted(entries):
         if name != "modelDescription.xml":
@@ -105,6 +111,9 @@ def finish_fmu(raw: Path, target: Path, table: Iterable, stop_time: float, step:
 def build_all(fmu_dir: Path = ROOT / "fmus", ssp_dir: Path = ROOT / "ssp",
               container: bool = True, log=print) -> BuildResult:
     """Build the three FMUs, the SSP and (optionally) the container FMU."""
+    note = native_loader().note
+    if note:  # one line: what the FMUs need when the loader could not be built
+        log(note)
     fmus = {}
     for comp in FMUS:
         fmus[comp] = build_fmu(comp, Path(fmu_dir))

@@ -1,11 +1,13 @@
-"""Our plant FMU in a non-Python host: tests/interop/c_host/fmi2_host.c, compiled here, runs it
-with the interpreter library preloaded and gives FMPy's results to 1e-12."""
+"""Every FMU in a non-Python host: tests/interop/c_host/fmi2_host.c, compiled here, opens each
+binary with RTLD_LOCAL (as FMI Library does), from a clean environment (``env -i
+PATH=/usr/bin:/bin``: no LD_PRELOAD, LD_LIBRARY_PATH, PYTHONHOME or PYTHONPATH), and gives
+FMPy's results to 1e-12. The native loader (quadfmu/fmi/loader.py) is what makes that work."""
 
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
+import sys
 import sysconfig
 from pathlib import Path
 
@@ -13,26 +15,43 @@ import numpy as np
 import pytest
 from fmpy import extract, read_model_description
 
+from quadfmu.fmi.loader import REAL_BINARY, compile_loader, python_config
 from quadfmu.fmi.master import simulate_open_loop
 
 HERE = Path(__file__).resolve().parent
 SOURCE = HERE / "c_host" / "fmi2_host.c"
-OUTPUTS = ("phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot", "p", "q", "r",
-           "x", "y", "z", "vx", "vy", "vz")
-INPUTS = {"Omega1": 370.0, "Omega2": 354.0, "Omega3": 350.0, "Omega4": 352.0, "wind_x": 1.0,
-          "wind_y": -0.5, "wind_z": 0.2, "tau_wind_x": 0.01, "tau_wind_y": 0.0, "tau_wind_z": -0.005}
-PARAMETERS = {"Kdx": 0.3, "Kdy": 0.3, "Kdz": 0.3, "p0": 0.1}
-"""Free flight (on_stand false) with drag and wind, so that every output moves."""
+CLEAN_ENV = {"PATH": "/usr/bin:/bin"}
+"""What ``env -i PATH=/usr/bin:/bin`` leaves: nothing tells the FMU where Python is."""
 
-
-def libpython() -> Path:
-    """The shared interpreter library (PythonFMU binaries leave the Py_* symbols unresolved)."""
-    libdir = Path(sysconfig.get_config_var("LIBDIR") or "")
-    name = sysconfig.get_config_var("LDLIBRARY") or ""
-    shared = name.endswith(".so") or ".so." in name
-    if not shared or not (libdir / name).is_file():
-        pytest.fail(f"no shared libpython ({libdir / name}): PythonFMU needs one in a C host")
-    return libdir / name
+CASES = {
+    # free flight with drag, wind and an initial roll rate, so that every output moves
+    "plant": {"stop": 1.0, "bools": {"on_stand": False},
+              "parameters": {"Kdx": 0.3, "Kdy": 0.3, "Kdz": 0.3, "p0": 0.1},
+              "inputs": {"Omega1": 370.0, "Omega2": 354.0, "Omega3": 350.0, "Omega4": 352.0,
+                         "wind_x": 1.0, "wind_y": -0.5, "wind_z": 0.2, "tau_wind_x": 0.01,
+                         "tau_wind_y": 0.0, "tau_wind_z": -0.005},
+              "moving": ("phi", "theta", "psi", "p", "q", "r", "x", "y", "z", "vx", "vy", "vz")},
+    # references moving inside the first second, measured attitude off them
+    "controller": {"stop": 1.0, "bools": {},
+                   "parameters": {"theta_t0": 0.1, "theta_t1": 0.9, "phi_t0": 0.2, "phi_t1": 0.8,
+                                  "phi_end": 0.05, "theta_end": 0.1, "rho": 10.0},
+                   "inputs": {"phi": 0.01, "theta": -0.02, "psi": 0.005, "phi_dot": 0.05,
+                              "theta_dot": -0.03, "psi_dot": 0.02},
+                   "moving": ("phi_ref", "theta_ref", "Omega1", "Omega2", "Omega3", "Omega4",
+                              "tau_phi", "tau_theta", "u_theta", "z_norm")},
+    # gust, turbulence, constant and noise torques
+    "wind": {"stop": 1.0, "bools": {},
+             "parameters": {"gust_start": 0.2, "gust_length": 0.5, "gust_amp_y": 1.0,
+                            "tau_const_x": 0.01, "tau_noise_std_y": 0.005},
+             "inputs": {},
+             "moving": ("wind_x", "wind_y", "wind_z", "tau_wind_y", "tau_wind_z")},
+    # the closed loop: 5 s, because the default manoeuvre (pitch 0 -> 0.5 rad) runs over [1, 4] s
+    "container": {"stop": 5.0, "bools": {},
+                  "parameters": {"controller.rho": 10.0, "controller.epsilon": 0.005},
+                  "inputs": {},
+                  "moving": ("plant.theta", "plant.psi", "controller.theta_ref", "controller.Omega1",
+                             "controller.u_theta")},
+}
 
 
 @pytest.fixture(scope="module")
@@ -46,70 +65,145 @@ def host(tmp_path_factory) -> Path:
     return exe
 
 
+def fmu_of(built, case: str) -> Path:
+    return built.container if case == "container" else built.fmus[case]
+
+
 @pytest.fixture(scope="module")
-def plant(built, tmp_path_factory) -> tuple[Path, object]:
-    folder = Path(extract(str(built.fmus["plant"]), unzipdir=str(tmp_path_factory.mktemp("plant"))))
-    return folder, read_model_description(str(folder))
+def unzipped(built, tmp_path_factory):
+    """{case: (folder, model description)} of every FMU, extracted once."""
+    out = {}
+    for case in CASES:
+        folder = Path(extract(str(fmu_of(built, case)), unzipdir=str(tmp_path_factory.mktemp(case))))
+        out[case] = (folder, read_model_description(str(folder)))
+    return out
 
 
-def command(host: Path, plant: tuple[Path, object], csv: Path, inputs: dict[str, float]) -> list[str]:
-    folder, md = plant
+def real_outputs(md) -> list[str]:
+    return [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+
+
+def command(host: Path, folder: Path, md, csv: Path, case: str, stop: float | None = None,
+            inputs: dict[str, float] | None = None) -> list[str]:
+    spec = CASES[case]
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    cmd = [str(host), str(folder), md.coSimulation.modelIdentifier, md.guid, "1", "0.001", str(csv),
-           "--outputs", ",".join(str(vr[n]) for n in OUTPUTS), "--names", ",".join(OUTPUTS),
-           "--set-bool", f"{vr['on_stand']}=0", "--logging"]
-    for name, value in PARAMETERS.items():
+    outputs = real_outputs(md)
+    cmd = [str(host), str(folder), md.coSimulation.modelIdentifier, md.guid, repr(stop or spec["stop"]),
+           "0.001", str(csv), "--outputs", ",".join(str(vr[n]) for n in outputs),
+           "--names", ",".join(outputs), "--logging"]
+    for name, value in spec["bools"].items():
+        cmd += ["--set-bool", f"{vr[name]}={int(value)}"]
+    for name, value in spec["parameters"].items():
         cmd += ["--set", f"{vr[name]}={value!r}"]
-    for name, value in inputs.items():
+    for name, value in (spec["inputs"] if inputs is None else inputs).items():
         cmd += ["--input", f"{vr[name]}={value!r}"]
     return cmd
 
 
-def environment(preload: bool = True, pythonpath: bool = True) -> dict[str, str]:
-    env = {k: v for k, v in os.environ.items() if k not in ("LD_PRELOAD", "PYTHONPATH")}
-    if preload:
-        env["LD_PRELOAD"] = str(libpython())
-    if pythonpath:
-        env["PYTHONPATH"] = sysconfig.get_paths()["purelib"]  # the venv's site-packages
-    return env
+def run(cmd: list[str], timeout: float = 180) -> subprocess.CompletedProcess:
+    return subprocess.run(cmd, env=CLEAN_ENV, capture_output=True, text=True, timeout=timeout)
 
 
-def test_the_c_host_runs_our_plant_like_fmpy(host, plant, built, tmp_path):
+@pytest.mark.parametrize("case", list(CASES))
+def test_the_c_host_runs_every_fmu_like_fmpy_from_a_clean_environment(host, unzipped, built, case, tmp_path):
+    folder, md = unzipped[case]
+    spec = CASES[case]
     csv = tmp_path / "c_host.csv"
-    proc = subprocess.run(command(host, plant, csv, INPUTS), env=environment(), capture_output=True,
-                          text=True, timeout=120)
+    proc = run(command(host, folder, md, csv, case))
     assert proc.returncode == 0, proc.stderr
-    assert csv.read_text().splitlines()[0] == "time," + ",".join(OUTPUTS)
+    # the loader started the building interpreter itself: nothing was preloaded
+    home = sys.base_prefix
+    assert f"Python started from {python_config()['QFMU_LIBPYTHON']}, home {home}" in proc.stderr
+    outputs = real_outputs(md)
+    assert csv.read_text().splitlines()[0] == "time," + ",".join(outputs)
     data = np.loadtxt(csv, delimiter=",", skiprows=1)
-    ref = simulate_open_loop(built.fmus["plant"], lambda t: INPUTS, 1.0, 1e-3,
-                             parameters={**PARAMETERS, "on_stand": False})
-    assert data.shape == (len(ref), 1 + len(OUTPUTS)) == (1001, 16)
+    name = "sys" if case == "container" else case
+    ref = simulate_open_loop(fmu_of(built, case), lambda t: spec["inputs"], spec["stop"], 1e-3,
+                             parameters={**spec["parameters"], **spec["bools"]}, name=name)
+    steps = round(spec["stop"] / 1e-3)
+    assert data.shape == (len(ref), 1 + len(outputs)) == (steps + 1, 1 + len(outputs))
     assert np.max(np.abs(data[:, 0] - ref.array("time"))) < 1e-12
-    for j, name in enumerate(OUTPUTS, start=1):
-        expected = ref.array(f"plant.{name}")
-        assert np.max(np.abs(data[:, j] - expected)) < 1e-12, name
-        assert np.ptp(expected) > 1e-4, name  # every output moves in this run
+    for j, out in enumerate(outputs, start=1):
+        assert np.max(np.abs(data[:, j] - ref.array(f"{name}.{out}"))) <= 1e-12, out
+    for out in spec["moving"]:
+        assert np.ptp(data[:, outputs.index(out) + 1]) > 1e-5, out  # the run is not trivial
 
 
-def test_the_plant_needs_only_its_own_resources_in_a_c_host(host, plant, tmp_path):
-    """PythonFMU starts an interpreter of its own here; the FMU bundles pythonfmu and the
-    runtime part of quadfmu, so no PYTHONPATH is needed for it."""
-    csv = tmp_path / "bare.csv"
-    proc = subprocess.run(command(host, plant, csv, INPUTS), env=environment(pythonpath=False),
-                          capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr
-    assert len(csv.read_text().splitlines()) == 1002
-
-
-def test_without_the_preload_the_binary_does_not_load(host, plant, tmp_path):
-    proc = subprocess.run(command(host, plant, tmp_path / "x.csv", INPUTS),
-                          env=environment(preload=False), capture_output=True, text=True, timeout=60)
+def test_the_unwrapped_pythonfmu_binary_still_fails_there(host, unzipped, tmp_path):
+    """PythonFMU's own binary (kept beside the loader) does not load in a C host: the defect
+    the loader works around (PythonFMU issue #202). If this fails, PythonFMU fixed it."""
+    folder, md = unzipped["plant"]
+    copy = Path(shutil.copytree(folder, tmp_path / "plant"))
+    lib = copy / "binaries" / "linux64"
+    shutil.copyfile(lib / REAL_BINARY, lib / f"{md.coSimulation.modelIdentifier}.so")
+    proc = run(command(host, copy, md, tmp_path / "x.csv", "plant"), timeout=60)
     assert proc.returncode == 2 and "undefined symbol" in proc.stderr and "_Py" in proc.stderr
 
 
-def test_an_fmu_error_reaches_the_c_hosts_logger_by_name(host, plant, tmp_path):
-    proc = subprocess.run(command(host, plant, tmp_path / "nan.csv", {**INPUTS, "Omega2": float("nan")}),
-                          env=environment(), capture_output=True, text=True, timeout=60)
+def with_loader(folder: Path, md, tmp_path: Path, **config: str) -> Path:
+    """A copy of an extracted FMU whose loader is compiled with ``config`` overrides."""
+    loader = compile_loader({**python_config(), **config})
+    assert loader.binary is not None, loader.note
+    copy = Path(shutil.copytree(folder, tmp_path / "fmu"))
+    (copy / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so").write_bytes(loader.binary)
+    return copy
+
+
+def test_without_any_usable_python_fmi2instantiate_reports_it_in_the_logger(host, unzipped, tmp_path):
+    folder, md = unzipped["plant"]
+    copy = with_loader(folder, md, tmp_path, QFMU_LIBPYTHON="/nonexistent/lib/libpython3.11.so.1.0",
+                       QFMU_LIBPYTHON_SONAME="libpython3.99.so.1.0")
+    proc = run(command(host, copy, md, tmp_path / "x.csv", "plant"), timeout=60)
+    assert proc.returncode == 3, proc.stderr  # fmi2Instantiate returned NULL; no crash
+    version = python_config()["QFMU_PYTHON_VERSION"]
+    assert ("[fmi2_host][fmi2Error][logStatusError] no usable Python found: this FMU needs the shared "
+            f"library of Python {version}. Tried /nonexistent/lib/libpython3.11.so.1.0 (no such file), "
+            "then libpython3.99.so.1.0 (") in proc.stderr
+    assert "fmi2Instantiate returned NULL" in proc.stderr
+
+
+def test_a_home_without_its_standard_library_is_named(host, unzipped, tmp_path):
+    folder, md = unzipped["plant"]
+    copy = with_loader(folder, md, tmp_path, QFMU_PYTHON_HOME="/nonexistent/prefix")
+    # the home only goes with the building interpreter's own library, which this still is
+    proc = run(command(host, copy, md, tmp_path / "x.csv", "plant"), timeout=60)
+    assert proc.returncode == 3, proc.stderr
+    version = python_config()["QFMU_PYTHON_VERSION"]
+    assert (f"the standard library of Python {version} is missing: /nonexistent/prefix/lib/python{version}"
+            "/os.py not found") in proc.stderr
+
+
+def system_libpython() -> Path | None:
+    """The distribution's libpython of the building X.Y, if installed (Debian: libpython3.11)."""
+    soname = python_config()["QFMU_LIBPYTHON_SONAME"]
+    multiarch = sysconfig.get_config_var("MULTIARCH") or "x86_64-linux-gnu"
+    for folder in (f"/lib/{multiarch}", "/lib", "/lib64"):
+        if (Path(folder) / soname).is_file():
+            return Path(folder) / soname
+    return None
+
+
+def test_without_the_building_python_the_systems_libpython_is_used(host, unzipped, built, tmp_path):
+    system = system_libpython()
+    if system is None:
+        pytest.skip(f"no system {python_config()['QFMU_LIBPYTHON_SONAME']} on this machine")
+    folder, md = unzipped["plant"]
+    copy = with_loader(folder, md, tmp_path, QFMU_LIBPYTHON="/nonexistent/lib/libpython3.11.so.1.0")
+    csv = tmp_path / "system.csv"
+    proc = run(command(host, copy, md, csv, "plant"))
+    assert proc.returncode == 0, proc.stderr
+    assert f"Python started from {system}, home (its default)" in proc.stderr.replace("/usr/lib/", "/lib/")
+    spec = CASES["plant"]
+    ref = simulate_open_loop(built.fmus["plant"], lambda t: spec["inputs"], 1.0, 1e-3,
+                             parameters={**spec["parameters"], **spec["bools"]})
+    data = np.loadtxt(csv, delimiter=",", skiprows=1)
+    assert np.max(np.abs(data[:, 1] - ref.array("plant.phi"))) <= 1e-12
+
+
+def test_an_fmu_error_reaches_the_c_hosts_logger_by_name(host, unzipped, tmp_path):
+    folder, md = unzipped["plant"]
+    inputs = {**CASES["plant"]["inputs"], "Omega2": float("nan")}
+    proc = run(command(host, folder, md, tmp_path / "nan.csv", "plant", inputs=inputs), timeout=60)
     assert proc.returncode == 3
     assert "[fmi2Error][logStatusError] fmi2_host: initialization: input Omega2 is not finite" in proc.stderr
     assert "fmi2ExitInitializationMode failed with status fmi2Fatal" in proc.stderr

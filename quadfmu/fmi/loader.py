@@ -1,0 +1,170 @@
+"""The native loader that lets the FMUs load in any FMI host on Linux, not only in Python ones.
+
+PythonFMU 0.7.0's Linux binary uses libpython's symbols without declaring libpython as a
+dependency (PythonFMU issue #202), so it loads only into a process that already has Python
+(FMPy, libcosimpy). A C host (FMI Library, fmusim, OMSimulator, a C++ master) fails with
+``undefined symbol: _Py_NoneStruct``. The build therefore compiles ``native/pyfmu_loader.c``
+once, with the building interpreter's values, and puts the result in every FMU as
+``binaries/linux64/<modelIdentifier>.so``; PythonFMU's binary goes beside it, unchanged, as
+``binaries/linux64/libpythonfmu-export.so``. On the first ``fmi2Instantiate`` the loader uses
+the host's Python if the process has one, else opens a libpython (RTLD_GLOBAL) and starts it
+with the right home, then forwards every FMI call (docs/interop.md; docs/pythonfmu-202.md).
+
+The libpython it looks for, in this order:
+
+1. the one already in the process's global scope (a Python host, a preload);
+2. the building interpreter's, by absolute path (``LIBDIR/INSTSONAME``), started with its
+   home ``sys.base_prefix``;
+3. the system's, by soname (``libpythonX.Y.so.1.0``), with its own default home.
+
+Where the loader cannot be built (no C compiler, not x86-64 Linux, the compile fails) the
+build still succeeds with PythonFMU's binary as it is, and :func:`native_loader` carries the
+one-line note the build prints. Everything here is deterministic: one compiler and one
+interpreter give the same bytes, so the FMUs stay byte-reproducible.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import platform
+import shlex
+import shutil
+import subprocess
+import sys
+import sysconfig
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from xml.etree import ElementTree
+
+SOURCE = Path(__file__).resolve().parent / "native" / "pyfmu_loader.c"
+REAL_BINARY = "libpythonfmu-export.so"
+"""Where PythonFMU's own binary goes (its SONAME), beside the loader."""
+
+DOCS = "docs/interop.md"
+_EXPORTS = ("fmi2Instantiate", "fmi2DoStep", "finalizePythonInterpreter")
+
+
+@dataclass(frozen=True)
+class Loader:
+    """The compiled loader (``binary``), or why there is none (``note``, one line)."""
+
+    binary: bytes | None
+    note: str | None
+    command: tuple[str, ...] = ()
+    python: dict[str, str] = field(default_factory=dict)
+
+
+def python_config() -> dict[str, str]:
+    """The building interpreter's values, as the C macros the loader is compiled with."""
+    version = f"{sys.version_info[0]}.{sys.version_info[1]}"
+    libdir = sysconfig.get_config_var("LIBDIR") or ""
+    instsoname = sysconfig.get_config_var("INSTSONAME") or ""
+    shared = bool(sysconfig.get_config_var("Py_ENABLE_SHARED"))
+    library = os.path.join(libdir, instsoname) if shared and ".so" in instsoname else ""
+    # a static Python's INSTSONAME is libpythonX.Y.a: the system's soname is derived, not copied
+    soname = instsoname if ".so" in instsoname else f"libpython{version}{sys.abiflags}.so.1.0"
+    return {
+        "QFMU_LIBPYTHON": library if os.path.isfile(library) else "",
+        "QFMU_LIBPYTHON_SONAME": soname,
+        "QFMU_PYTHON_HOME": sys.base_prefix,
+        "QFMU_PYTHON_VERSION": version,
+        "QFMU_PYTHON_EXECUTABLE": getattr(sys, "_base_executable", "") or sys.executable,
+    }
+
+
+def find_compiler() -> tuple[list[str] | None, str]:
+    """``$CC`` if set (it may carry arguments, e.g. ``ccache gcc``), else cc, gcc or clang on
+    PATH. Returns (command, description of what was looked for)."""
+    cc = os.environ.get("CC", "").strip()
+    if cc:
+        words = shlex.split(cc)
+        exe = shutil.which(words[0])
+        return ([exe, *words[1:]] if exe else None), f"CC={cc}"
+    for name in ("cc", "gcc", "clang"):
+        exe = shutil.which(name)
+        if exe:
+            return [exe], name
+    return None, "cc, gcc or clang on PATH"
+
+
+def _c_string(value: str) -> str:
+    return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def _need(config: dict[str, str]) -> str:
+    lib = config.get("QFMU_LIBPYTHON") or config.get("QFMU_LIBPYTHON_SONAME") or "libpython3.X.so"
+    return (f"the FMUs will then load only in a Python-based host (FMPy, libcosimpy) or with "
+            f"LD_PRELOAD={lib} (see {DOCS})")
+
+
+def compile_loader(config: dict[str, str] | None = None, headers: bool = True) -> Loader:
+    """Compile the loader for ``config`` (default: the running interpreter's values).
+
+    ``config`` and ``headers`` exist for the tests of the loader's fallbacks; the build uses
+    the defaults. Never raises for a missing or failing compiler: the result says why."""
+    config = dict(python_config() if config is None else config)
+    if not sys.platform.startswith("linux") or platform.machine() not in ("x86_64", "AMD64"):
+        return Loader(None, f"note: the C loader is built on x86-64 Linux only (this is {sys.platform} "
+                            f"{platform.machine()}): {_need(config)}", python=config)
+    cc, looked_for = find_compiler()
+    if cc is None:
+        return Loader(None, f"note: no C compiler ({looked_for}) to build the FMUs' native loader: "
+                            f"{_need(config)}", python=config)
+    include = sysconfig.get_paths().get("include") or ""
+    with tempfile.TemporaryDirectory(prefix="quadfmu_loader_") as tmp:
+        # compiled from a fixed relative name in a fresh folder: nothing of the paths of this
+        # build ends up in the bytes
+        shutil.copyfile(SOURCE, Path(tmp) / SOURCE.name)
+        cmd = [*cc, "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-std=c99", "-Wall", "-Wextra", "-s"]
+        if headers and os.path.isfile(os.path.join(include, "Python.h")):
+            cmd += ["-DQFMU_HAVE_PYTHON_H", f"-I{include}"]
+        cmd += [f"-D{key}={_c_string(value)}" for key, value in sorted(config.items())]
+        cmd += ["-Wl,--no-undefined", "-o", "loader.so", SOURCE.name,
+                "-ldl", "-lpthread"]
+        try:
+            proc = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True, timeout=300)
+        except OSError as err:
+            return Loader(None, f"note: the C compiler {cc[0]} could not run ({err}): {_need(config)}",
+                          tuple(cmd), config)
+        out = Path(tmp) / "loader.so"
+        if proc.returncode != 0 or not out.is_file():
+            first = next((line for line in proc.stderr.splitlines() if "error" in line),
+                         proc.stderr.strip().splitlines()[0] if proc.stderr.strip() else "no output")
+            return Loader(None, f"note: compiling the native loader failed ({first.strip()}): "
+                                f"{_need(config)}", tuple(cmd), config)
+        binary = out.read_bytes()
+    missing = [name for name in _EXPORTS if name.encode() not in binary]
+    if missing:
+        return Loader(None, f"note: the compiled native loader lacks {', '.join(missing)}: {_need(config)}",
+                      tuple(cmd), config)
+    note = None
+    if not config["QFMU_LIBPYTHON"]:
+        note = (f"note: {sys.executable} has no shared libpython: the FMUs will look for the system's "
+                f"{config['QFMU_LIBPYTHON_SONAME']} in a host without Python (see {DOCS})")
+    return Loader(binary, note, tuple(cmd), config)
+
+
+@functools.lru_cache(maxsize=1)
+def native_loader() -> Loader:
+    """The loader for this interpreter, compiled once per process."""
+    return compile_loader()
+
+
+def wrap_binary(entries: dict[str, bytes], loader: Loader) -> bool:
+    """Put the loader in front of PythonFMU's Linux binary in a PythonFMU-built FMU's
+    ``entries`` (zip name -> bytes), in place. Returns whether it did: not when the loader
+    could not be built. ``binaries/win64`` is left alone (docs/interop.md, Windows)."""
+    if loader.binary is None:
+        return False
+    cosim = ElementTree.fromstring(entries["modelDescription.xml"]).find("CoSimulation")
+    identifier = cosim.get("modelIdentifier", "") if cosim is not None else ""
+    name = f"binaries/linux64/{identifier}.so"
+    real = f"binaries/linux64/{REAL_BINARY}"
+    if not identifier or name not in entries or real in entries:
+        raise ValueError(f"not an FMU as PythonFMU 0.7.0 builds them: no {name} to wrap, or {real} "
+                         "is there already")
+    entries[real] = entries[name]
+    entries[name] = loader.binary
+    return True
