@@ -96,7 +96,7 @@ def _c_string(value: str) -> str:
 def _need(config: dict[str, str]) -> str:
     lib = config.get("QFMU_LIBPYTHON") or config.get("QFMU_LIBPYTHON_SONAME") or "libpython3.X.so"
     return (f"the FMUs will then load only in a Python-based host (FMPy, libcosimpy) or with "
-            f"LD_PRELOAD={lib} (see {DOCS})")
+            f"LD_PRELOAD={lib} PYTHONHOME={config.get('QFMU_PYTHON_HOME', sys.base_prefix)} (see {DOCS})")
 
 
 def compile_loader(config: dict[str, str] | None = None, headers: bool = True) -> Loader:

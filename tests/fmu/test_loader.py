@@ -1,0 +1,145 @@
+"""The native loader in the FMUs (quadfmu/fmi/loader.py): what the build puts where, that it is
+reproducible, that a build without a compiler still succeeds with one note, and that the
+PythonFMU release workarounds of quadfmu/fmi/instance.py still reach PythonFMU's binary through
+it. That the FMUs then run in C hosts is tests/interop/test_c_host.py."""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description, simulate_fmu
+
+from quadfmu.fmi import instance
+from quadfmu.fmi.loader import REAL_BINARY, compile_loader, native_loader
+from quadfmu.fmi.master import simulate_open_loop
+from quadfmu.fmi.packaging import FMUS
+
+ROOT = Path(__file__).resolve().parents[2]
+FMI2_FUNCTIONS = {
+    "fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate", "fmi2FreeInstance",
+    "fmi2SetupExperiment", "fmi2EnterInitializationMode", "fmi2ExitInitializationMode", "fmi2Terminate",
+    "fmi2Reset", "fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean", "fmi2GetString", "fmi2SetReal",
+    "fmi2SetInteger", "fmi2SetBoolean", "fmi2SetString", "fmi2GetFMUstate", "fmi2SetFMUstate",
+    "fmi2FreeFMUstate", "fmi2SerializedFMUstateSize", "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate",
+    "fmi2GetDirectionalDerivative", "fmi2SetRealInputDerivatives", "fmi2GetRealOutputDerivatives",
+    "fmi2DoStep", "fmi2CancelStep", "fmi2GetStatus", "fmi2GetRealStatus", "fmi2GetIntegerStatus",
+    "fmi2GetBooleanStatus", "fmi2GetStringStatus",
+}
+
+
+def entries(path: Path) -> dict[str, bytes]:
+    with zipfile.ZipFile(path) as zf:
+        return {n: zf.read(n) for n in zf.namelist()}
+
+
+def is_pythonfmu_binary(data: bytes) -> bool:
+    return data[:4] == b"\x7fELF" and b"PyGILState_Ensure" in data
+
+
+@pytest.mark.parametrize("comp", list(FMUS))
+def test_every_fmu_has_the_loader_in_front_of_pythonfmus_binary(built, comp):
+    loader = native_loader()
+    assert loader.binary is not None and loader.note is None, loader.note
+    files = entries(built.fmus[comp])
+    model = FMUS[comp]
+    assert files[f"binaries/linux64/{model}.so"] == loader.binary
+    assert not is_pythonfmu_binary(loader.binary)  # no Python symbol in the loader
+    assert is_pythonfmu_binary(files[f"binaries/linux64/{REAL_BINARY}"])
+    assert f"binaries/win64/{model}.dll" in files  # left as PythonFMU built it
+    with zipfile.ZipFile(built.fmus[comp]) as zf:
+        assert zf.getinfo(f"binaries/linux64/{model}.so").external_attr >> 16 == 0o755
+
+
+def test_the_container_embeds_the_wrapped_inner_fmus(built):
+    box = entries(built.container)
+    for comp, model in FMUS.items():
+        inner = entries(built.fmus[comp])
+        for name in (f"binaries/linux64/{model}.so", f"binaries/linux64/{REAL_BINARY}"):
+            assert box[f"resources/{model}/{name}"] == inner[name], (model, name)
+
+
+def test_the_loader_is_reproducible_and_exports_only_the_fmi_functions(tmp_path):
+    again = compile_loader()
+    assert again.binary == native_loader().binary
+    readelf = shutil.which("readelf")
+    if readelf is None:
+        pytest.skip("no readelf (binutils)")
+    lib = tmp_path / "loader.so"
+    lib.write_bytes(again.binary)
+    dynamic = subprocess.run([readelf, "-d", "-W", str(lib)], capture_output=True, text=True,
+                             check=True).stdout
+    assert re.findall(r"\(NEEDED\)\s+Shared library: \[(.+?)\]", dynamic) == ["libc.so.6"]
+    symbols = subprocess.run([readelf, "--dyn-syms", "-W", str(lib)], capture_output=True, text=True,
+                             check=True).stdout
+    defined = {line.split()[7] for line in symbols.splitlines()
+               if len(line.split()) >= 8 and line.split()[4] == "GLOBAL" and line.split()[6] != "UND"}
+    assert defined == FMI2_FUNCTIONS | {"finalizePythonInterpreter"}
+
+
+def build_in_subprocess(tmp_path: Path, env: dict[str, str]) -> subprocess.CompletedProcess:
+    code = ("import sys; from quadfmu.fmi.build import build_all; "
+            "build_all(sys.argv[1], sys.argv[2], container=False)")
+    return subprocess.run([sys.executable, "-c", code, str(tmp_path / "fmus"), str(tmp_path / "ssp")],
+                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.parametrize("how", ["CC names a compiler that does not exist", "no compiler on PATH"])
+def test_a_build_without_a_compiler_succeeds_with_one_note(built, tmp_path, how):
+    env = {k: v for k, v in os.environ.items() if k != "CC"}
+    if how.startswith("CC"):
+        env["CC"] = "/nonexistent/bin/cc"
+    else:
+        empty = tmp_path / "bin"
+        empty.mkdir()
+        env["PATH"] = str(empty)
+    proc = build_in_subprocess(tmp_path, env)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    notes = [line for line in lines if line.startswith("note:")]
+    assert len(notes) == 1 and lines[0] == notes[0], proc.stdout
+    assert "no C compiler" in notes[0] and "Python-based host" in notes[0] and "LD_PRELOAD=" in notes[0]
+    assert f"PYTHONHOME={sys.base_prefix}" in notes[0]
+    assert "docs/interop.md" in notes[0]
+    assert sum(line.startswith("built ") for line in lines) == len(FMUS)
+    plant = tmp_path / "fmus" / "QuadrotorPlant.fmu"
+    files = entries(plant)
+    assert is_pythonfmu_binary(files["binaries/linux64/QuadrotorPlant.so"])  # PythonFMU's, as before
+    assert f"binaries/linux64/{REAL_BINARY}" not in files
+    assert files["binaries/linux64/QuadrotorPlant.so"] == entries(built.fmus["plant"])[
+        f"binaries/linux64/{REAL_BINARY}"]
+    # and it runs, in a Python host, exactly as the wrapped one
+    inputs = {"Omega1": 360.0, "Omega3": 350.0}
+    plain = simulate_open_loop(plant, lambda t: inputs, 0.05, 1e-3)
+    wrapped = simulate_open_loop(built.fmus["plant"], lambda t: inputs, 0.05, 1e-3)
+    assert np.array_equal(plain.array("plant.theta"), wrapped.array("plant.theta"))
+
+
+def mapped(folder: Path) -> set[Path]:
+    lines = Path("/proc/self/maps").read_text().splitlines()
+    return {Path(p.split(maxsplit=5)[5]) for p in lines if len(p.split(maxsplit=5)) == 6
+            and p.split(maxsplit=5)[5].startswith(str(folder))}
+
+
+def test_the_release_workarounds_reach_pythonfmus_binary_through_the_loader(built, tmp_path):
+    """guard_fmpy_unload (conftest) and release_pythonfmu_libraries find
+    finalizePythonInterpreter on the loader, which forwards it; both keep the libraries loaded."""
+    folder = Path(extract(str(built.fmus["wind"]), unzipdir=str(tmp_path / "wind"))).resolve()
+    lib = folder / "binaries" / "linux64"
+    md = read_model_description(str(folder))
+    # fmpy.simulate_fmu dlcloses the library it loaded, unless guard_fmpy_unload keeps it
+    res = simulate_fmu(str(folder), stop_time=0.01, output_interval=1e-3, output=["wind_x"],
+                       model_description=md)
+    assert len(res) == 11
+    assert {lib / "Wind.so", lib / REAL_BINARY} <= mapped(folder)  # still loaded: guarded
+    before = len(instance._pinned)
+    assert instance.release_pythonfmu_libraries() >= 2
+    released = {Path(p._name) for p in instance._pinned[before:]}
+    assert {lib / "Wind.so", lib / REAL_BINARY} <= released
