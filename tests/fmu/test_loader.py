@@ -143,3 +143,22 @@ def test_the_release_workarounds_reach_pythonfmus_binary_through_the_loader(buil
     assert instance.release_pythonfmu_libraries() >= 2
     released = {Path(p._name) for p in instance._pinned[before:]}
     assert {lib / "Wind.so", lib / REAL_BINARY} <= released
+
+
+def test_a_python_without_a_shared_libpython_gets_the_systems_soname(monkeypatch):
+    """A Python built without --enable-shared: INSTSONAME is libpythonX.Y.a, so the soname
+    the loader looks for is derived, and the build says what the FMUs then need."""
+    import sysconfig
+
+    real = sysconfig.get_config_var
+    fake = {"Py_ENABLE_SHARED": 0, "INSTSONAME": f"libpython{sys.version_info[0]}.{sys.version_info[1]}.a"}
+    monkeypatch.setattr(sysconfig, "get_config_var", lambda name: fake.get(name, real(name)))
+    from quadfmu.fmi.loader import python_config
+
+    config = python_config()
+    version = f"{sys.version_info[0]}.{sys.version_info[1]}"
+    assert config["QFMU_LIBPYTHON"] == ""
+    assert config["QFMU_LIBPYTHON_SONAME"] == f"libpython{version}{sys.abiflags}.so.1.0"
+    loader = compile_loader(config)
+    assert loader.binary is not None
+    assert loader.note.startswith("note: ") and f"the system's libpython{version}" in loader.note
