@@ -10,6 +10,8 @@ from quadfmu.models.params import PlantParams
 from quadfmu.models.slave import CoreSlave, Var, parameter_rows
 
 _P = PlantParams()
+MAX_SUBSTEPS = 1_000_000
+"""Most RK4 substeps one fmi2DoStep may take (about 6 s of computing)."""
 _HOVER = math.sqrt(_P.m * _P.g / (4.0 * _P.b))
 
 _PARAMETERS = {
@@ -90,3 +92,12 @@ class QuadrotorPlant(CoreSlave):
     def _step(self, t: float, h: float, inputs: list[float]) -> tuple[float, ...]:
         self.core.step(h, inputs)
         return self.core.outputs()
+
+    def _step_limit(self, step_size: float) -> str | None:
+        if self._params_dirty or self.params is None:
+            return None  # checked again once the parameters are applied
+        n = math.ceil(step_size / self.params.max_step - 1e-9)
+        if n > MAX_SUBSTEPS:
+            return (f"communicationStepSize {step_size!r} s needs {n} RK4 substeps of at most max_step = "
+                    f"{self.params.max_step!r} s, more than the {MAX_SUBSTEPS} one step may take")
+        return None

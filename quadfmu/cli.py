@@ -8,6 +8,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from quadfmu.exits import guarded, warn
 from quadfmu.models.errors import QuadFmuError, SimulationError
 from quadfmu.results import Result
 
@@ -40,8 +41,9 @@ class ProgressBar:
         self.stream.flush()
 
 
-def _add_simulate(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("simulate", help="run the closed loop (default scenario: the seed's experiment)")
+def _add_simulate(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
+    p = sub.add_parser("simulate", help="run the closed loop (default scenario: the seed's experiment)",
+                       parents=[common])
     p.add_argument("ssp", nargs="?", default=None,
                    help=f"system description (default: {DEFAULT_SSP}; not used by --engine direct)")
     p.add_argument("--engine", choices=("fmpy", "direct"), default="fmpy",
@@ -61,6 +63,8 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--output", default="results.csv", help="CSV file to write (default results.csv)")
     p.add_argument("--plot", default=None, metavar="PNG", help="also draw the run into this PNG")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    p.add_argument("--strict", action="store_true",
+                   help="refuse, rather than warn about, an FMU input that is neither connected nor set")
 
 
 def _simulate(args: argparse.Namespace) -> int:
@@ -70,7 +74,9 @@ def _simulate(args: argparse.Namespace) -> int:
     stop = args.stop_time if args.stop_time is not None else STOP_TIME
     step = args.step if args.step is not None else STEP
     progress = None if args.quiet else ProgressBar("simulating")
-    record = [n.strip() for n in args.record.split(",") if n.strip()] if args.record else None
+    record = [n.strip() for n in args.record.split(",") if n.strip()] if args.record is not None else None
+    if record == []:
+        warn("simulate", f"--record {args.record!r} names no column: the file will hold only time")
     started = time.perf_counter()
     result: Result | None = None
     failure: SimulationError | None = None
@@ -81,6 +87,11 @@ def _simulate(args: argparse.Namespace) -> int:
             if args.plant:
                 raise QuadFmuError("--plant needs the fmpy engine (the direct engine runs no FMU)")
             scenario = Scenario().with_overrides(overrides)
+            from quadfmu.fmi.checks import setting_warnings
+
+            for text in setting_warnings(scenario.controller, scenario.plant, step, stop,
+                                         algorithm=args.algorithm):
+                warn("simulate", text)
             result = simulate_direct(scenario, stop_time=stop, step=step,
                                      record_every=args.decimate, progress=progress,
                                      algorithm=args.algorithm)
@@ -91,7 +102,8 @@ def _simulate(args: argparse.Namespace) -> int:
             result = simulate_system(ssp, stop_time=args.stop_time, step=args.step,
                                      parameters=overrides, plant_fmu=args.plant,
                                      algorithm=args.algorithm, record=record,
-                                     record_every=args.decimate, progress=progress)
+                                     record_every=args.decimate, progress=progress,
+                                     strict=args.strict)
     except SimulationError as err:
         failure = err
         result = err.result if isinstance(err.result, Result) else None
@@ -123,29 +135,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="quadfmu",
         description="Robust inverse dynamics quadrotor attitude control as FMI 2.0 co-simulation")
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--debug", action="store_true", help="show the traceback of an error")
     sub = parser.add_subparsers(dest="command", required=True)
-    _add_simulate(sub)
+    _add_simulate(sub, common)
     # light at import: the heavy imports happen in run()
     from quadfmu.studies import validate
     from quadfmu.studies.report import command as report
 
     report.add_arguments(sub.add_parser(
-        "report", help="reproduce the seed's evaluation and go past it (Markdown, HTML, PNG, JSON)"))
+        "report", help="reproduce the seed's evaluation and go past it (Markdown, HTML, PNG, JSON)",
+        parents=[common]))
     validate.add_arguments(sub.add_parser(
-        "validate", help="check a third-party plant FMU against the contract and our plant"))
+        "validate", help="check a third-party plant FMU against the contract and our plant",
+        parents=[common]))
     args = parser.parse_args(argv)
-    try:
-        if args.command == "simulate":
-            return _simulate(args)
-        if args.command == "report":
-            return report.run(args)
-        if args.command == "validate":
-            return validate.run(args)
-    except QuadFmuError as err:
-        print(f"quadfmu {args.command}: error: {err}", file=sys.stderr)
-        return 1
-    parser.error(f"unknown command {args.command}")
-    return 2
+    commands = {"simulate": _simulate, "report": report.run, "validate": validate.run}
+    if args.command not in commands:
+        parser.error(f"unknown command {args.command}")
+    # exit codes and messages: quadfmu/exits.py (0 ok, 1 run failed, 2 bad input, 130/143)
+    return guarded(args.command, lambda: commands[args.command](args), debug=args.debug)
 
 
 if __name__ == "__main__":

@@ -11,12 +11,13 @@ import ctypes
 import math
 import sys
 import tempfile
-import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from quadfmu.fmi.archive import ArchiveError, extract_all, open_archive
+from quadfmu.fmi.pythonfmu_check import check_loadable, forget_resources
 from quadfmu.fmi.ssp import ComponentSpec, SspError
 from quadfmu.models.errors import ParameterError, SimulationError
 
@@ -67,28 +68,31 @@ class Component:
     """A loaded, instantiated FMU and its preallocated buffers."""
 
     def __init__(self, spec: ComponentSpec, tmp: Path) -> None:
-        from fmpy import extract, platform, read_model_description
+        from fmpy import platform, read_model_description
 
         self.name = spec.name
         self.spec = spec
-        if not zipfile.is_zipfile(spec.fmu):
-            raise SspError(f"{spec.name}: {spec.fmu} is not an FMU (not a zip archive)")
+        self.slave = None
+        self.instantiated = False
+        self.initialized = False
+        self.failed = False
         # this platform's binary only: the others need not be decompressed
         own = f"binaries/{platform}/"
-        self.unzipdir = Path(extract(
-            str(spec.fmu), unzipdir=tempfile.mkdtemp(dir=tmp),
-            include=lambda n: not n.startswith("binaries/") or n.startswith(own)))
+        try:
+            with open_archive(spec.fmu, f"{spec.name}: FMU") as zf:
+                self.unzipdir = extract_all(
+                    zf, Path(tempfile.mkdtemp(dir=tmp)), f"{spec.name}: FMU {spec.fmu}",
+                    include=lambda n: not n.startswith("binaries/") or n.startswith(own))
+        except ArchiveError as err:
+            raise SspError(str(err)) from None
         try:
             self.md = read_model_description(str(self.unzipdir), validate=False)
         except Exception as err:  # FMPy raises bare exceptions
             raise SspError(f"{spec.name}: cannot read the model description of {spec.fmu}: {err}") from None
         if self.md.coSimulation is None:
             raise SspError(f"{spec.name}: {spec.fmu} does not support co-simulation")
+        check_loadable(self.unzipdir, self.md.coSimulation.modelIdentifier, f"{spec.name}: {spec.fmu}")
         self.var = {v.name: v for v in self.md.modelVariables}
-        self.slave = None
-        self.instantiated = False
-        self.initialized = False
-        self.failed = False
 
     def instantiate(self) -> None:
         from fmpy.fmi2 import FMU2Slave
@@ -147,6 +151,7 @@ class Component:
             except Exception:  # noqa: S110
                 pass
             self.instantiated = False
+            forget_resources(self.unzipdir)
 
 
 _active_logger: Callable[[Message], None] | None = None

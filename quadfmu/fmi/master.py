@@ -28,6 +28,7 @@ from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
+from quadfmu.fmi.checks import preflight
 from quadfmu.fmi.contract import ContractError, check_model_description
 from quadfmu.fmi.instance import STATUS, Component, Message, route_messages, typed_value
 from quadfmu.fmi.ssp import ComponentSpec, SspError, read_system
@@ -52,13 +53,14 @@ def simulate_system(ssp: str | Path, stop_time: float | None = None, step: float
                     record: Iterable[str] | None = None, record_every: int = 1,
                     progress: Callable[[int, int], None] | None = None,
                     logger: Callable[[Message], None] | None = None,
-                    start_time: float | None = None) -> Result:
+                    start_time: float | None = None, strict: bool = False) -> Result:
     """Run the system of an SSP and return the recorded outputs (see the module docstring).
 
     ``parameters`` are overrides ``{"controller.rho": "10", ...}`` applied after the .ssv
     sets. ``record`` selects columns (``plant.theta``, ...; default: every Real output).
     ``logger`` receives every FMU message (default: warnings and errors go to stderr).
-    Time is ``start_time + k * step``; both default to the SSD's DefaultExperiment."""
+    Time is ``start_time + k * step``; both default to the SSD's DefaultExperiment.
+    An FMU input neither connected nor given a value is warned about (``strict``: refused)."""
     from quadfmu.engine import step_count
 
     if algorithm not in ("gauss-seidel", "jacobi"):
@@ -145,7 +147,8 @@ def simulate_system(ssp: str | Path, stop_time: float | None = None, step: float
                         continue
                     raise SspError(f"{c.name}: the parameter set names {name!r}, which "
                                    f"{c.spec.fmu.name} has not as a parameter")
-                values[c.name][name] = typed_value(v.type, text, f"{c.name}.{name}")
+                values[c.name][name] = typed_value(
+                    v.type, text, f"{c.name}.{name} (in {c.spec.origin.get(name, 'its parameter set')})")
         connected_inputs = {(b, bc) for _, _, b, bc in system.connections}
         for key, text in (parameters or {}).items():
             comp, _, name = key.partition(".")
@@ -163,6 +166,8 @@ def simulate_system(ssp: str | Path, stop_time: float | None = None, step: float
             if (comp, name) in connected_inputs:
                 raise ParameterError(f"{key} is a connected input: its value comes from the connection")
             values[comp][name] = typed_value(v.type, text, key)
+        preflight(components, system, values, {k for k in (parameters or {})}, t0, stop, h,
+                  algorithm, strict)
         if skipped:
             print(f"quadfmu: {len(skipped)} parameter(s) the plant FMU lacks were skipped: "
                   f"{', '.join(skipped)}", file=sys.stderr)

@@ -96,6 +96,21 @@ def write_zip(target: Path, entries: dict[str, bytes]) -> None:
     tmp.replace(target)
 
 
+def _vendor_annotations() -> etree._Element:
+    """What the FMI 2.0 schema has no attribute for: the largest communication step the FMU
+    accepts and its tolerance on the communication point (quadfmu/models/slave.py)."""
+    from quadfmu.models.slave import MAX_STEP_SIZE, TIME_TOLERANCE
+
+    vendor = etree.Element("VendorAnnotations")
+    tool = etree.SubElement(vendor, "Tool", name="quadfmu")
+    etree.SubElement(tool, "CoSimulation", maxCommunicationStepSize=repr(MAX_STEP_SIZE),
+                     communicationPointTolerance=repr(TIME_TOLERANCE),
+                     description="fmi2DoStep refuses (fmi2Discard) a step outside (0, max] s, and a "
+                                 "currentCommunicationPoint off the end of the last step by more than "
+                                 "tolerance * max(1, |t|)")
+    return vendor
+
+
 def fix_model_description(xml: bytes, table: list, stop_time: float, step: float,
                           guid: str | None = None) -> bytes:
     """Units, UnitDefinitions, ModelStructure (Outputs, InitialUnknowns), DefaultExperiment.
@@ -145,6 +160,7 @@ def fix_model_description(xml: bytes, table: list, stop_time: float, step: float
     cosim.addnext(units)
     anchor = root.find("LogCategories")
     (anchor if anchor is not None else units).addnext(experiment)
+    experiment.addnext(_vendor_annotations())
     structure = root.find("ModelStructure")
     for child in list(structure):
         structure.remove(child)

@@ -138,6 +138,8 @@ class ComponentSpec:
     """name -> (SSV type, value text), from the bound parameter sets."""
     third_party: bool = False
     """True for a plant given with ``--plant``: parameters it lacks are skipped, not refused."""
+    origin: dict[str, str] = field(default_factory=dict)
+    """name -> the parameter set (``resources/plant.ssv``) its value comes from."""
 
 
 @dataclass
@@ -148,6 +150,8 @@ class SystemSpec:
     stop_time: float | None
     step: float | None
     workdir: Path
+    connectors: dict[str, dict[str, tuple[str, str]]] = field(default_factory=dict)
+    """component -> connector -> (kind, SSC type), as the SSD declares them."""
 
 
 def _local(tag: str) -> str:
@@ -177,66 +181,153 @@ def _read_experiment(ssd_xml: bytes, source: str) -> tuple[float, float | None, 
     return start, stop, step
 
 
+def _parse_xml(data: bytes, where: str) -> etree._Element:
+    try:
+        return etree.fromstring(data, etree.XMLParser(resolve_entities=False, no_network=True))
+    except etree.XMLSyntaxError as err:
+        raise SspError(f"{where} is not well-formed XML: {err}") from None
+
+
+_SSV_TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary")
+
+
+def _check_parameter_set(data: bytes, where: str) -> None:
+    """Validate one .ssv against the SSP schema and refuse a parameter named twice or a value
+    that its type cannot hold; every message names the .ssv (FMPy's would name the SSD)."""
+    import os
+
+    from fmpy.ssp import ssd as fmpy_ssd
+
+    root = _parse_xml(data, where)
+    schema = etree.XMLSchema(file=os.path.join(os.path.dirname(fmpy_ssd.__file__), "schema",
+                                               "SystemStructureParameterValues.xsd"))
+    seen: dict[str, int] = {}
+    for p in root.iter(_q(SSV_NS, "Parameter")):
+        name = p.get("name")
+        if name in seen:
+            raise SspError(f"{where}: parameter {name!r} is set twice (lines {seen[name]} and "
+                           f"{p.sourceline}); a parameter set may name each parameter once")
+        seen[name] = p.sourceline
+        for kind in ("Real", "Integer"):
+            el = p.find(_q(SSV_NS, kind))
+            if el is None:
+                continue
+            text = el.get("value")
+            try:
+                number = float(text)
+                if kind == "Integer" and number != int(number):
+                    raise ValueError(text)
+            except (TypeError, ValueError, OverflowError):
+                raise SspError(f"{where}: parameter {name!r} (line {p.sourceline}) has the value "
+                               f"{text!r}, which is not a{'n' if kind == 'Integer' else ''} {kind}") from None
+    if not schema.validate(root):
+        first = schema.error_log[0]
+        raise SspError(f"{where} is not a valid SSP parameter set (line {first.line}): {first.message}")
+
+
+def _connector_types(root: etree._Element) -> dict[str, dict[str, tuple[str, str]]]:
+    """component -> connector -> (kind, SSC type) from the SSD's Connectors."""
+    out: dict[str, dict[str, tuple[str, str]]] = {}
+    for comp in root.iter(_q(SSD_NS, "Component")):
+        table = out.setdefault(comp.get("name"), {})
+        for c in comp.iter(_q(SSD_NS, "Connector")):
+            kind = next((_local(t.tag) for t in c if t.tag.startswith(f"{{{SSC_NS}}}")), "")
+            table[c.get("name")] = (c.get("kind") or "", kind)
+    return out
+
+
 def read_system(ssp: str | Path, plant_fmu: str | Path | None = None) -> SystemSpec:
-    """Read and check an ``.ssp``; unpack it into a temporary folder (``workdir``)."""
+    """Read and check an ``.ssp``; unpack its FMUs into a temporary folder (``workdir``).
+
+    The archive is read within :data:`quadfmu.fmi.archive.LIMITS`; its parameter sets are
+    checked (schema, values, no parameter twice) and each input may have one source only."""
     from fmpy.ssp.ssd import read_ssd
+
+    from quadfmu.fmi.archive import ArchiveError, extract_member, open_archive, read_member
 
     ssp = Path(ssp)
     if not ssp.exists():
         raise SspError(f"system description {ssp} does not exist (build it with python build_fmus.py)")
     if not zipfile.is_zipfile(ssp):
         raise SspError(f"{ssp} is not an SSP archive (a zip holding SystemStructure.ssd)")
-    with zipfile.ZipFile(ssp) as zf:
-        if "SystemStructure.ssd" not in zf.namelist():
-            raise SspError(f"{ssp} has no SystemStructure.ssd at its root")
-        ssd_xml = zf.read("SystemStructure.ssd")
     try:
-        ssd = read_ssd(str(ssp), validate=True)
-    except SspError:
-        raise
-    except Exception as err:  # FMPy raises bare exceptions for schema and parse errors
-        raise SspError(f"{ssp}: {err}") from None
-    start, stop, step = _read_experiment(ssd_xml, str(ssp))
-    workdir = Path(tempfile.mkdtemp(prefix="quadfmu_ssp_"))
+        zf = open_archive(ssp, "system description")
+    except ArchiveError as err:
+        raise SspError(str(err)) from None
+    workdir: Path | None = None
     try:
-        with zipfile.ZipFile(ssp) as zf:
+        with zf:
             members = set(zf.namelist())
-        components = []
-        for el in ssd.system.elements:
-            if not el.source:
-                raise SspError(f"{ssp}: component {el.name!r} has no source FMU")
-            third_party = False
-            if plant_fmu is not None and el.name == "plant":
-                path = Path(plant_fmu)
-                third_party = True
-                if not path.is_file():
-                    raise SspError(f"--plant: {path} does not exist")
-            else:
-                member = el.source[2:] if el.source.startswith("./") else el.source
+            if "SystemStructure.ssd" not in members:
+                raise SspError(f"{ssp} has no SystemStructure.ssd at its root")
+            ssd_xml = read_member(zf, "SystemStructure.ssd", str(ssp))
+            root = _parse_xml(ssd_xml, f"{ssp}: SystemStructure.ssd")
+            sources = sorted({b.get("source") for b in root.iter(_q(SSD_NS, "ParameterBinding"))
+                              if b.get("source")})
+            for src in sources:
+                member = src[2:] if src.startswith("./") else src
                 if member not in members:
-                    raise SspError(f"{ssp}: component {el.name!r} refers to {el.source}, "
+                    raise SspError(f"{ssp}: SystemStructure.ssd binds the parameter set {src}, "
                                    "which is not in the archive")
-                # unpacked straight from the archive: no copy of the .fmu on disk
-                path = workdir / f"{el.name}.fmu"
-                with zipfile.ZipFile(ssp) as zf:
-                    path.write_bytes(zf.read(member))
-            params: dict[str, tuple[str, str]] = {}
-            for binding in el.parameterBindings:
-                prefix = binding.prefix or ""
-                for pset in binding.parameterValues:
-                    for p in pset.parameters:
-                        name = p.name[len(prefix):] if prefix and p.name.startswith(prefix) else p.name
-                        params[name] = (p.type, p.value)
-            components.append(ComponentSpec(el.name, path, params, third_party))
-        names = {c.name for c in components}
-        connections = []
-        for c in ssd.system.connections:
-            for end in (c.startElement, c.endElement):
-                if end not in names:
-                    raise SspError(f"{ssp}: connection {c.startElement}.{c.startConnector} -> "
-                                   f"{c.endElement}.{c.endConnector} names an unknown element {end!r}")
-            connections.append((c.startElement, c.startConnector, c.endElement, c.endConnector))
+                _check_parameter_set(read_member(zf, member, str(ssp)), f"{ssp}: {member}")
+            try:
+                ssd = read_ssd(str(ssp), validate=True)
+            except SspError:
+                raise
+            except Exception as err:  # FMPy raises bare exceptions for schema and parse errors
+                raise SspError(f"{ssp}: {err}") from None
+            start, stop, step = _read_experiment(ssd_xml, str(ssp))
+            workdir = Path(tempfile.mkdtemp(prefix="quadfmu_ssp_"))
+            components = []
+            for el in ssd.system.elements:
+                if not el.source:
+                    raise SspError(f"{ssp}: component {el.name!r} has no source FMU")
+                third_party = False
+                if plant_fmu is not None and el.name == "plant":
+                    path = Path(plant_fmu)
+                    third_party = True
+                    if not path.is_file():
+                        raise SspError(f"--plant: {path} does not exist")
+                else:
+                    member = el.source[2:] if el.source.startswith("./") else el.source
+                    if member not in members:
+                        raise SspError(f"{ssp}: component {el.name!r} refers to {el.source}, "
+                                       "which is not in the archive")
+                    # unpacked straight from the archive, in chunks: no copy in memory
+                    path = workdir / f"{el.name}.fmu"
+                    extract_member(zf, member, path, str(ssp))
+                params: dict[str, tuple[str, str]] = {}
+                origin: dict[str, str] = {}
+                for binding in el.parameterBindings:
+                    prefix = binding.prefix or ""
+                    for pset in binding.parameterValues:
+                        for p in pset.parameters:
+                            name = p.name[len(prefix):] if prefix and p.name.startswith(prefix) else p.name
+                            params[name] = (p.type, p.value)
+                            origin[name] = binding.source or "SystemStructure.ssd"
+                components.append(ComponentSpec(el.name, path, params, third_party, origin))
+            names = {c.name for c in components}
+            connections = []
+            fed: dict[tuple[str, str], tuple[str, str]] = {}
+            for c in ssd.system.connections:
+                for end in (c.startElement, c.endElement):
+                    if end not in names:
+                        raise SspError(f"{ssp}: connection {c.startElement}.{c.startConnector} -> "
+                                       f"{c.endElement}.{c.endConnector} names an unknown element {end!r}")
+                target = (c.endElement, c.endConnector)
+                if target in fed:
+                    first = ".".join(fed[target])
+                    raise SspError(f"{ssp}: input {c.endElement}.{c.endConnector} is connected twice, from "
+                                   f"{first} and from {c.startElement}.{c.startConnector}; SSP allows one "
+                                   "source per input")
+                fed[target] = (c.startElement, c.startConnector)
+                connections.append((c.startElement, c.startConnector, c.endElement, c.endConnector))
+    except ArchiveError as err:
+        if workdir is not None:
+            shutil.rmtree(workdir, ignore_errors=True)
+        raise SspError(str(err)) from None
     except BaseException:
-        shutil.rmtree(workdir, ignore_errors=True)
+        if workdir is not None:
+            shutil.rmtree(workdir, ignore_errors=True)
         raise
-    return SystemSpec(components, connections, start, stop, step, workdir)
+    return SystemSpec(components, connections, start, stop, step, workdir, _connector_types(root))

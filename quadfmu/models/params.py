@@ -21,6 +21,8 @@ from quadfmu.models.errors import ParameterError
 
 G_STANDARD = 9.81
 """Gravity acceleration used by default everywhere (m/s^2)."""
+RK4_STABLE = 2.78
+"""Classic RK4 is stable on y' = -y/tau for dt/tau up to 2.785 (its real stability interval)."""
 
 P = TypeVar("P")
 
@@ -99,6 +101,14 @@ class PlantParams:
                 raise ParameterError(f"plant parameter {name} must be >= 0, got {getattr(self, name)!r}")
         if self.b == 0.0:
             raise ParameterError("plant parameter b must be > 0 (no thrust without it)")
+        for axis in ("x", "y", "z"):
+            inertia, drag = getattr(self, f"I{axis}"), getattr(self, f"Km{axis}")
+            if drag * self.max_step > RK4_STABLE * inertia:
+                raise ParameterError(
+                    f"plant parameters I{axis}={inertia!r} and Km{axis}={drag!r} make the rotational "
+                    f"drag too stiff for RK4 at max_step={self.max_step!r} s: it needs max_step <= "
+                    f"{RK4_STABLE:g} I{axis}/Km{axis} = {RK4_STABLE * inertia / drag:.3g} s; lower "
+                    f"plant.max_step or raise I{axis}")
 
 
 @dataclass(frozen=True)

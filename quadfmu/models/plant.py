@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 
-from quadfmu.models.errors import InputError
+from quadfmu.models.errors import InputError, SimulationError
 from quadfmu.models.params import PlantParams
 
 INPUT_NAMES = ("Omega1", "Omega2", "Omega3", "Omega4", "wind_x", "wind_y", "wind_z",
@@ -49,6 +49,7 @@ COS_THETA_FLOOR = 1e-9
 """Smallest |cos(theta)| used to form Euler rates (see the module docstring)."""
 
 _sqrt = math.sqrt
+_INF = math.inf
 
 
 def euler_to_quaternion(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
@@ -256,7 +257,13 @@ def _rk4(pr: PlantParams, state: list[float], inputs: tuple[float, ...] | list[f
         p += h6 * (k1p + 2.0 * (k2p + k3p) + k4p)
         q += h6 * (k1q + 2.0 * (k2q + k3q) + k4q)
         r += h6 * (k1r + 2.0 * (k2r + k3r) + k4r)
-        norm = 1.0 / _sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        n2 = qw * qw + qx * qx + qy * qy + qz * qz
+        if not 0.0 < n2 < _INF:
+            raise SimulationError(
+                f"plant state diverged: the attitude quaternion is {(qw, qx, qy, qz)!r} (body rates "
+                f"p, q, r = {p!r}, {q!r}, {r!r}); the inertias Ix, Iy, Iz = {pr.Ix!r}, {pr.Iy!r}, "
+                f"{pr.Iz!r} kg.m2 may be too small for the internal step max_step = {pr.max_step!r} s")
+        norm = 1.0 / _sqrt(n2)
         qw *= norm
         qx *= norm
         qy *= norm

@@ -22,6 +22,20 @@ The adapter does the FMI bookkeeping:
 * **Errors** name the variable at fault. The adapter logs them as fmi2Error, then raises;
   PythonFMU then returns fmi2Fatal and forwards the exception text to the importer's logger,
   which shows it when logging is on.
+* **The FMI 2.0 co-simulation state machine** (instantiated -> initializationMode ->
+  slaveInitialized -> terminated; error) is enforced: a call the standard does not allow in
+  the current state is refused with a logged error naming the call and the state, and
+  changes nothing. PythonFMU 0.7.0 can answer only three statuses from Python: fmi2OK,
+  fmi2Discard (``do_step`` returned False) and fmi2Fatal (a Python exception); fmi2Error is
+  out of reach. So a refused ``fmi2DoStep`` answers fmi2Discard, any other refused call
+  fmi2Fatal; either way the instance stays intact (see :func:`_compensate_pythonfmu`) and
+  may still be read, reset or freed. ``fmi2GetReal`` & co. are also allowed in the
+  instantiated state (PythonFMU's builder reads the start values so). Each ``fmi2DoStep``
+  must start where the last one ended (the start time first), within
+  :data:`TIME_TOLERANCE` times max(1, |t|), and take a step in (0, :data:`MAX_STEP_SIZE`]; the
+  model description declares that maximum (VendorAnnotations, tool ``quadfmu``).
+* **Serialized states** carry the FMU's model name and version; a state of another FMU or
+  version is refused whole, before anything is overwritten.
 
 Only the standard library and PythonFMU are imported: this module runs inside the FMUs.
 """
@@ -31,7 +45,9 @@ from __future__ import annotations
 import ctypes
 import dataclasses
 import functools
+import json
 import math
+import weakref
 from collections.abc import Callable
 from typing import Any, ClassVar, NamedTuple
 
@@ -120,6 +136,20 @@ def _compensate_pythonfmu(slave: Any, instance_alive: bool = True) -> None:
             _incref(queue)
 
 
+TIME_TOLERANCE = 1e-9
+"""Relative tolerance on the communication point: |t - t_expected| <= 1e-9 max(1, |t|)."""
+MAX_STEP_SIZE = 10.0
+"""Largest communication step an FMU accepts (s); larger ones are refused."""
+INSTANTIATED, INITIALIZATION, STEPPING, TERMINATED, ERROR = (
+    "instantiated", "initializationMode", "slaveInitialized", "terminated", "error")
+STATE_FORMAT = 2
+"""Version of the FMU state's layout."""
+
+
+class StateError(QuadFmuError):
+    """An FMI call in a state that does not allow it, or an FMU state of another FMU."""
+
+
 def _guarded(method: Any) -> Any:
     """Wrap an entry point that PythonFMU calls: see :func:`_compensate_pythonfmu`."""
 
@@ -182,6 +212,10 @@ class CoreSlave(Fmi2Slave):
             self._out_slice is not None and real.issuperset(self._out_vrs)) else None
         self._t_start = 0.0
         self._initializing = True
+        self._phase = INSTANTIATED
+        self._t_next = 0.0
+        self._h_vetted = 0.0
+        _LIVE.add(self)
         self._params_dirty = True
         self._stale = True
         self.params: Any = None
@@ -271,9 +305,10 @@ class CoreSlave(Fmi2Slave):
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
         try:
-            if not self._initializing and vrs == self._in_list:  # every input, in order
+            if self._phase is STEPPING and vrs == self._in_list:  # every input, in order
                 self._values[self._in_slice] = values
                 return
+            self._allow("fmi2SetReal", _SETTABLE)
             self._check_kind("Real", vrs)
             self._set_many(vrs, values)
         except BaseException:
@@ -289,6 +324,7 @@ class CoreSlave(Fmi2Slave):
 
     @_guarded
     def set_integer(self, vrs: list[int], values: list[int]) -> None:
+        self._allow("fmi2SetInteger", _SETTABLE)
         self._check_kind("Integer", vrs)
         self._set_many(vrs, [int(x) for x in values])
 
@@ -301,6 +337,7 @@ class CoreSlave(Fmi2Slave):
 
     @_guarded
     def set_boolean(self, vrs: list[int], values: list[bool]) -> None:
+        self._allow("fmi2SetBoolean", _SETTABLE)
         self._check_kind("Boolean", vrs)
         self._set_many(vrs, [bool(x) for x in values])
 
@@ -348,29 +385,82 @@ class CoreSlave(Fmi2Slave):
 
     def _fail(self, message: str, kind: type[QuadFmuError] = ParameterError) -> None:
         """Log ``message`` as an error and raise it (PythonFMU answers fmi2Fatal and hands
-        the exception text to the importer's logger)."""
+        the exception text to the importer's logger). The instance enters the error state."""
         text = f"{self.instance_name}: {message}"
         self.log(text, Fmi2Status.error)
+        self._phase = ERROR
         raise kind(text)
+
+    def _allow(self, call: str, phases: frozenset[str]) -> None:
+        """Refuse ``call`` (log it, raise :class:`StateError`) unless the state allows it."""
+        if self._phase not in phases:
+            text = (f"{self.instance_name}: {call} is not allowed in the {self._phase} state "
+                    f"(allowed in: {', '.join(p for p in _ORDER if p in phases)}); nothing was changed")
+            self.log(text, Fmi2Status.error)
+            raise StateError(text)
+
+    def _refuse_step(self, message: str) -> bool:
+        """Log why a step is refused; False makes PythonFMU answer fmi2Discard."""
+        self.log(f"{self.instance_name}: fmi2DoStep refused: {message}; nothing was changed",
+                 Fmi2Status.error)
+        return False
+
+    def _vet_step(self, current_time: float, step_size: float) -> str | None:
+        """Why a step may not be taken now, or None."""
+        if self._phase is not STEPPING:
+            return (f"it is allowed only in the slaveInitialized state, not in the {self._phase} state"
+                    + (" (call fmi2ExitInitializationMode first)" if self._phase in (
+                        INSTANTIATED, INITIALIZATION) else ""))
+        if not 0.0 < step_size <= MAX_STEP_SIZE:
+            return (f"communicationStepSize {step_size!r} s is outside (0, {MAX_STEP_SIZE:g}] s, the "
+                    "range this FMU declares")
+        if abs(current_time - self._t_next) > TIME_TOLERANCE * max(1.0, abs(self._t_next)):
+            return (f"currentCommunicationPoint {current_time!r} s does not continue where the last step "
+                    f"ended ({self._t_next!r} s); restore an FMU state to go back in time")
+        return self._step_limit(step_size)
+
+    def _step_limit(self, step_size: float) -> str | None:
+        """A model's own bound on one step (the plant's substep count), or None."""
+        return None
 
     @_guarded
     def setup_experiment(self, start_time: float, stop_time: float | None = None,
                          tolerance: float | None = None) -> None:
+        self._allow("fmi2SetupExperiment", _INSTANTIATED)
+        if not math.isfinite(start_time):
+            self._allow("fmi2SetupExperiment with a non-finite startTime", frozenset())
         self._t_start = float(start_time)
+        self._t_next = self._t_start
         self._stale = True
 
     @_guarded
     def enter_initialization_mode(self) -> None:
+        self._allow("fmi2EnterInitializationMode", _INSTANTIATED)
         self._initializing = True
         self._stale = True
+        self._phase = INITIALIZATION
 
     @_guarded
     def exit_initialization_mode(self) -> None:
+        self._allow("fmi2ExitInitializationMode", _INITIALIZATION)
         self._refresh()
         self._initializing = False
+        self._phase = STEPPING
+        self._t_next = self._t_start
+
+    @_guarded
+    def terminate(self) -> None:
+        self._allow("fmi2Terminate", _STEPPING_OR_ERROR)
+        self._phase = TERMINATED
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         try:
+            if (self._phase is not STEPPING or step_size != self._h_vetted
+                    or abs(current_time - self._t_next) > TIME_TOLERANCE * max(1.0, abs(self._t_next))):
+                why = self._vet_step(current_time, step_size)
+                if why is not None:
+                    return self._refuse_step(why)
+                self._h_vetted = step_size
             if self._params_dirty or self._stale:
                 self._refresh()
             inputs = self._inputs(current_time)
@@ -385,6 +475,7 @@ class CoreSlave(Fmi2Slave):
                 v = self._values
                 for vr, y in zip(self._out_vrs, outs):
                     v[vr] = y
+            self._t_next = current_time + step_size
             return True
         except BaseException:
             _compensate_pythonfmu(self)
@@ -393,14 +484,71 @@ class CoreSlave(Fmi2Slave):
     # -- FMU state -----------------------------------------------------------------------
     @_guarded
     def _get_fmu_state(self) -> dict[str, Any]:
-        return {"values": list(self._values), "core": self._core_state(),
-                "initializing": self._initializing, "t_start": self._t_start}
+        return {"fmu": type(self).__name__, "version": __version__, "format": STATE_FORMAT,
+                "values": list(self._values), "core": self._core_state(),
+                "initializing": self._initializing, "t_start": self._t_start,
+                "phase": self._phase, "t_next": self._t_next}
+
+    @classmethod
+    def _state_problem(cls, state: Any) -> str | None:
+        """Why ``state`` cannot be this FMU's state, or None."""
+        if not isinstance(state, dict):
+            return "it is not an FMU state of this project's FMUs"
+        if state.get("fmu") != cls.__name__:
+            return f"it is the state of {state.get('fmu') or 'an unknown FMU'!s}, not of {cls.__name__}"
+        if state.get("version") != __version__ or state.get("format") != STATE_FORMAT:
+            return (f"it was saved by {cls.__name__} {state.get('version')} (state format "
+                    f"{state.get('format')}), this is {__version__} (format {STATE_FORMAT})")
+        missing = [k for k in ("values", "core", "initializing", "t_start", "phase", "t_next")
+                   if k not in state]
+        if missing:
+            return f"it lacks {', '.join(missing)}"
+        if len(state["values"]) != len(cls.VARIABLES) or state["phase"] not in _ORDER:
+            return "its values do not fit this FMU's variables"
+        return None
+
+    @classmethod
+    def _fmu_state_from_bytes(cls, data: bytes) -> Any:
+        """Deserialize, and refuse (fmi2Fatal, nothing changed) a state of another FMU or
+        version. PythonFMU calls this on the class: the refusal is raised here only when one
+        instance of the class is alive (so its references can be balanced); otherwise the
+        state is marked and refused by fmi2SetFMUstate, still before anything is changed."""
+        try:
+            state = json.loads(bytes(data).decode("utf-8"))
+        except (UnicodeDecodeError, ValueError):
+            state = None
+        problem = cls._state_problem(state)
+        if problem is None:
+            return state
+        live = [s for s in list(_LIVE) if type(s) is cls]
+        if len(live) == 1:
+            live[0].log(f"{live[0].instance_name}: fmi2DeSerializeFMUstate refused: {problem}",
+                        Fmi2Status.error)
+            _compensate_pythonfmu(live[0])
+            raise StateError(f"fmi2DeSerializeFMUstate refused: {problem}")
+        return {"refused": problem}
 
     @_guarded
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        problem = state.get("refused") if isinstance(state, dict) and "refused" in state \
+            else self._state_problem(state)
+        if problem is not None:
+            self._allow(f"fmi2SetFMUstate of this state ({problem})", frozenset())
         self._values = list(state["values"])
         self._initializing = bool(state["initializing"])
         self._t_start = float(state["t_start"])
         self._apply_params(keep_state=False)
         self._restore_core_state(state["core"])
         self._stale = self._initializing
+        self._phase = state["phase"]
+        self._t_next = float(state["t_next"])
+        self._h_vetted = 0.0
+
+
+_ORDER = (INSTANTIATED, INITIALIZATION, STEPPING, TERMINATED, ERROR)
+_INSTANTIATED = frozenset({INSTANTIATED})
+_INITIALIZATION = frozenset({INITIALIZATION})
+_SETTABLE = frozenset({INSTANTIATED, INITIALIZATION, STEPPING})
+_STEPPING_OR_ERROR = frozenset({STEPPING, ERROR})
+_LIVE: weakref.WeakSet[CoreSlave] = weakref.WeakSet()
+"""The instances alive in this process (see :meth:`CoreSlave._fmu_state_from_bytes`)."""

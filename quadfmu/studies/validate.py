@@ -72,6 +72,7 @@ from pathlib import Path
 from typing import Any
 
 from quadfmu.models.params import PlantParams  # standard library only
+from quadfmu.studies.outdir import OutputDir
 
 SIGNALS = ("phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot", "p", "q", "r",
            "x", "y", "z", "vx", "vy", "vz")
@@ -354,12 +355,17 @@ def compare_case(case: Case, cand: Run, ref: Run, tol: Tolerance) -> tuple[CaseR
 def validate(candidate: str | Path, reference: str | Path | None = None,
              ssp: str | Path | None = None, output_dir: str | Path | None = None,
              tolerance: Tolerance | None = None, suite: list[Case] | None = None,
-             reference_runs: dict[str, Run] | None = None) -> tuple[ValidationReport, dict[str, Run]]:
+             reference_runs: dict[str, Run] | None = None,
+             force: bool = False) -> tuple[ValidationReport, dict[str, Run]]:
     """Validate ``candidate`` against ``reference`` (default: our plant, built from the sources,
     and the SSP built with it). Returns the report and the reference's runs: pass them back
     as ``reference_runs`` to validate another plant without running the reference again.
 
-    Writes ``report.md``, ``report.json`` and plots to ``output_dir`` when given."""
+    Writes ``report.md``, ``report.json`` and plots to ``output_dir`` when given (a folder
+    owned file by file: :mod:`quadfmu.studies.outdir`; ``force`` as ``--force``)."""
+    if output_dir is not None:
+        # before the runs
+        OutputDir(output_dir, "validate", force=force, writes=("report.md", "report.json")).check()
     tol = tolerance or Tolerance()
     suite = suite if suite is not None else cases()
     label = str(reference)
@@ -377,7 +383,7 @@ def validate(candidate: str | Path, reference: str | Path | None = None,
         lacks = _check_contract(candidate, base, report)
         if report.refused:
             if output_dir is not None:
-                write_report(report, {}, Path(output_dir))
+                write_report(report, {}, Path(output_dir), force)
             return report, reference_runs or {}
         reference_runs = dict(reference_runs or {})
         todo = [c for c in suite if c.name not in reference_runs]
@@ -390,7 +396,7 @@ def validate(candidate: str | Path, reference: str | Path | None = None,
         if data:
             plots[case.name] = data
     if output_dir is not None:
-        write_report(report, plots, Path(output_dir))
+        write_report(report, plots, Path(output_dir), force)
     return report, reference_runs
 
 
@@ -417,14 +423,18 @@ def _check_contract(candidate: str | Path, base: Mapping[str, Any],
 
 
 # -- the report ----------------------------------------------------------------------------
-def write_report(report: ValidationReport, plots: Mapping[str, Mapping[str, Any]], out: Path) -> Path:
-    """``report.md``, ``report.json`` and a PNG per failing case into ``out``."""
-    out.mkdir(parents=True, exist_ok=True)
-    for case in report.cases:
-        if case.name in plots:
-            case.plot = _plot_case(case, plots[case.name], out / f"{case.name}.png").name
-    (out / "report.json").write_text(json.dumps(report.as_dict(), indent=2) + "\n")
-    (out / "report.md").write_text(_markdown(report))
+def write_report(report: ValidationReport, plots: Mapping[str, Mapping[str, Any]], out: Path,
+                 force: bool = False) -> Path:
+    """``report.md``, ``report.json`` and a PNG per failing case into ``out``, a folder this
+    tool owns file by file (:mod:`quadfmu.studies.outdir`)."""
+    outdir = OutputDir(out, "validate", force=force, writes=("report.md", "report.json"))
+    with outdir.staging() as stage:
+        for case in report.cases:
+            if case.name in plots:
+                case.plot = _plot_case(case, plots[case.name], stage / f"{case.name}.png").name
+        (stage / "report.json").write_text(json.dumps(report.as_dict(), indent=2) + "\n")
+        (stage / "report.md").write_text(_markdown(report))
+        outdir.commit(stage)
     return out / "report.md"
 
 
@@ -518,6 +528,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="system for the closed loop (default: ours, built from the sources)")
     parser.add_argument("--output-dir", default="validation", metavar="DIR",
                         help="where report.md, report.json and plots go (default: validation)")
+    parser.add_argument("--force", action="store_true",
+                        help="write into a folder that holds files this tool did not write (they are "
+                             "left alone; only validate's own files, listed in its manifest, are replaced)")
     parser.add_argument("--tolerance", type=float, default=Tolerance.rtol, metavar="RTOL",
                         help=f"relative tolerance on max|y_ref| (default {Tolerance.rtol:g})")
     parser.add_argument("--atol", type=float, default=Tolerance.atol,
@@ -549,7 +562,7 @@ def run(args: argparse.Namespace) -> int:
         suite = [c for c in suite if c.name in wanted]
     out = Path(args.output_dir)
     report, _ = validate(args.plant, reference=args.reference, ssp=args.ssp, output_dir=out,
-                         tolerance=tol, suite=suite)
+                         tolerance=tol, suite=suite, force=args.force)
     print(summary(report))
     print(f"report: {out / 'report.md'}")
     if report.refused:

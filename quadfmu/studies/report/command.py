@@ -15,6 +15,7 @@ from typing import Any
 
 from quadfmu.models.errors import QuadFmuError
 from quadfmu.models.scenario import STEP, STOP_TIME
+from quadfmu.studies.outdir import OutputDir
 from quadfmu.studies.report.claims import section_claims, section_reproduction
 from quadfmu.studies.report.doc import Doc
 from quadfmu.studies.report.plan import (
@@ -97,17 +98,6 @@ def _json_safe(value: Any) -> Any:
     return value
 
 
-def clean(out: Path) -> Path:
-    """Remove what an earlier report wrote; return the figures folder."""
-    figdir = out / "figures"
-    figdir.mkdir(parents=True, exist_ok=True)
-    for old in figdir.glob("*.png"):
-        old.unlink()
-    for name in ("report.md", "report.html", "metrics.json"):
-        (out / name).unlink(missing_ok=True)
-    return figdir
-
-
 def headline(ctx: Context, out: Path) -> str:
     """A snippet for the project README: the headline figure and the ablation table."""
     base = Path.cwd()
@@ -134,6 +124,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--output-dir", default="report", metavar="DIR",
                         help="where report.md, report.html, figures/ and metrics.json go (default report)")
     parser.add_argument("--quick", action="store_true", help="coarser sweeps (about a minute)")
+    parser.add_argument("--force", action="store_true",
+                        help="write into a folder that holds files this tool did not write (they are "
+                             "left alone; only the report's own files, listed in its manifest, are replaced)")
     parser.add_argument("--ssp", default=None, metavar="SSP",
                         help="run this system instead of building the FMUs and the SSP afresh")
     parser.add_argument("--headline", default=None, metavar="FILE",
@@ -145,6 +138,9 @@ def run(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     plan = make_plan(args.quick)
     out = Path(args.output_dir)
+    outdir = OutputDir(out, "report", force=args.force,
+                       writes=("report.md", "report.html", "metrics.json"))
+    outdir.check()  # before minutes of runs
     specs = all_specs(plan)
     print(f"quadfmu report: {'quick' if plan.quick else 'full'} plan, {len(specs)} experiments "
           f"into {out}", flush=True)
@@ -152,7 +148,24 @@ def run(args: argparse.Namespace) -> int:
         runs = Runner(SerialExecutor(ssp))
         runs.run_all(specs)
     cross = cross_check(runs)
-    figdir = clean(out)
+    with outdir.staging() as stage:
+        figdir = stage / "figures"
+        figdir.mkdir()
+        ctx = write_report(plan, runs, cross, figdir, stage, started)
+        outdir.commit(stage)
+    total = ctx.data["wall_time"]
+    if args.headline:
+        target = Path(args.headline)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_text(headline(ctx, out))
+    print(f"wrote {out / 'report.md'}, report.html, metrics.json and {len(ctx.doc.figures)} figures "
+          f"in {total:.1f} s", flush=True)
+    return 0
+
+
+def write_report(plan: Any, runs: Runner, cross: Mapping[str, Any], figdir: Path, stage: Path,
+                 started: float) -> Context:
+    """Every file of the report, into ``stage`` (figures into ``figdir``)."""
     ctx = Context(plan, runs, figdir)
     ctx.data.update(generated_by="quadfmu report", quick=plan.quick, stop_time=STOP_TIME, step=STEP,
                     thresholds={"target_rms": TARGET_RMS, "parasitic_limit": PARASITIC_LIMIT,
@@ -162,13 +175,7 @@ def run(args: argparse.Namespace) -> int:
     build_report(ctx, cross, time.perf_counter() - started)
     total = time.perf_counter() - started
     ctx.data["wall_time"] = total
-    (out / "metrics.json").write_text(json.dumps(_json_safe(ctx.data), indent=1, allow_nan=False) + "\n")
-    (out / "report.md").write_text(ctx.doc.markdown())
-    (out / "report.html").write_text(ctx.doc.html("quadfmu report"))
-    if args.headline:
-        target = Path(args.headline)
-        target.parent.mkdir(parents=True, exist_ok=True)
-        target.write_text(headline(ctx, out))
-    print(f"wrote {out / 'report.md'}, report.html, metrics.json and {len(ctx.doc.figures)} figures "
-          f"in {total:.1f} s", flush=True)
-    return 0
+    (stage / "metrics.json").write_text(json.dumps(_json_safe(ctx.data), indent=1, allow_nan=False) + "\n")
+    (stage / "report.md").write_text(ctx.doc.markdown())
+    (stage / "report.html").write_text(ctx.doc.html("quadfmu report"))
+    return ctx

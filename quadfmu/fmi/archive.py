@@ -1,0 +1,168 @@
+"""Reading zip archives (.ssp, .fmu) within limits, before anything is extracted.
+
+An archive is checked from its central directory first: the number of members, each
+member's declared size, their total and each member's compression ratio. Only then is a
+member read, in chunks, and the count of bytes actually produced is held to what the member
+declared (zipfile stops there too, and checks the CRC). So a small archive whose member
+declares a gigabyte is refused without allocating or writing it, and a damaged archive gives
+an :class:`ArchiveError` naming the archive and the member instead of a ``zlib.error`` or a
+``BadZipFile`` traceback. Member names that are absolute or climb out of the extraction
+folder (``../``) are refused too.
+"""
+
+from __future__ import annotations
+
+import shutil
+import zipfile
+import zlib
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path, PurePosixPath
+
+from quadfmu.models.errors import QuadFmuError
+
+
+class ArchiveError(QuadFmuError):
+    """An archive is not a zip, is damaged, or exceeds the reading limits."""
+
+
+@dataclass(frozen=True)
+class Limits:
+    """What an archive may hold. The project's own .ssp holds 7 members of about 2 MB in all,
+    an FMU 27 members of under 1 MB; these limits leave two orders of magnitude of room."""
+
+    members: int = 10_000
+    member_bytes: int = 256 * 2**20
+    """declared (uncompressed) size of one member"""
+    total_bytes: int = 512 * 2**20
+    """declared size of all members together"""
+    ratio: float = 200.0
+    """uncompressed / compressed size of one member, checked above ``ratio_floor`` bytes"""
+    ratio_floor: int = 2**20
+
+
+LIMITS = Limits()
+CHUNK = 2**20
+
+
+def _mb(n: int) -> str:
+    return f"{n / 2**20:.3g} MB"
+
+
+def open_archive(path: str | Path, what: str) -> zipfile.ZipFile:
+    """Open ``path`` as a zip and check its directory against :data:`LIMITS`.
+
+    ``what`` names the archive in messages ("system description", "FMU")."""
+    path = Path(path)
+    try:
+        zf = zipfile.ZipFile(path)
+    except FileNotFoundError:
+        raise ArchiveError(f"{what} {path} does not exist") from None
+    except IsADirectoryError:
+        raise ArchiveError(f"{what} {path} is a folder, not a zip archive") from None
+    except (zipfile.BadZipFile, zlib.error, OSError, ValueError, EOFError) as err:
+        raise ArchiveError(f"{what} {path} is not a readable zip archive ({err})") from None
+    try:
+        check_directory(zf, f"{what} {path}")
+    except BaseException:
+        zf.close()
+        raise
+    return zf
+
+
+def check_directory(zf: zipfile.ZipFile, where: str, limits: Limits = LIMITS) -> None:
+    """Refuse an archive whose directory exceeds ``limits`` or names unsafe paths."""
+    infos = zf.infolist()
+    if len(infos) > limits.members:
+        raise ArchiveError(f"{where} holds {len(infos)} members, more than the {limits.members} "
+                           "this tool reads")
+    total = 0
+    for info in infos:
+        _safe_name(info.filename, where)
+        if info.file_size > limits.member_bytes:
+            raise ArchiveError(f"{where}: member {info.filename} declares {_mb(info.file_size)}, "
+                               f"more than the {_mb(limits.member_bytes)} this tool reads per member")
+        if (info.file_size > limits.ratio_floor
+                and info.file_size > limits.ratio * max(info.compress_size, 1)):
+            raise ArchiveError(f"{where}: member {info.filename} would expand "
+                               f"{info.file_size / max(info.compress_size, 1):.0f} times "
+                               f"({_mb(info.compress_size)} to {_mb(info.file_size)}), more than "
+                               f"the {limits.ratio:g} this tool accepts")
+        total += info.file_size
+    if total > limits.total_bytes:
+        raise ArchiveError(f"{where}: its members declare {_mb(total)} in all, more than the "
+                           f"{_mb(limits.total_bytes)} this tool reads")
+
+
+def _safe_name(name: str, where: str) -> PurePosixPath:
+    p = PurePosixPath(name.replace("\\", "/"))
+    if p.is_absolute() or ".." in p.parts or (p.parts and ":" in p.parts[0]):
+        raise ArchiveError(f"{where}: member {name!r} would be written outside its folder")
+    return p
+
+
+def _copy(zf: zipfile.ZipFile, info: zipfile.ZipInfo, sink: Callable[[bytes], object], where: str) -> None:
+    produced = 0
+    try:
+        with zf.open(info) as src:
+            while True:
+                chunk = src.read(CHUNK)
+                if not chunk:
+                    break
+                produced += len(chunk)
+                if produced > info.file_size:
+                    raise ArchiveError(f"{where}: member {info.filename} holds more than the "
+                                       f"{info.file_size} bytes it declares")
+                sink(chunk)
+    except ArchiveError:
+        raise
+    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, NotImplementedError, RuntimeError) as err:
+        raise ArchiveError(f"{where}: member {info.filename} is damaged ({err})") from None
+
+
+def read_member(zf: zipfile.ZipFile, name: str, where: str) -> bytes:
+    """The bytes of member ``name`` (the directory was checked by :func:`open_archive`)."""
+    try:
+        info = zf.getinfo(name)
+    except KeyError:
+        raise ArchiveError(f"{where} has no member {name}") from None
+    parts: list[bytes] = []
+    _copy(zf, info, parts.append, where)
+    return b"".join(parts)
+
+
+def extract_member(zf: zipfile.ZipFile, name: str, target: Path, where: str) -> Path:
+    """Write member ``name`` to the file ``target``, in chunks."""
+    try:
+        info = zf.getinfo(name)
+    except KeyError:
+        raise ArchiveError(f"{where} has no member {name}") from None
+    with open(target, "wb") as out:
+        _copy(zf, info, out.write, where)
+    return target
+
+
+def extract_all(zf: zipfile.ZipFile, dest: Path, where: str,
+                include: Callable[[str], bool] = lambda name: True) -> Path:
+    """Extract the members ``include`` accepts into ``dest`` (removed again on failure if
+    this call created it)."""
+    dest = Path(dest)
+    created = not dest.exists()
+    dest.mkdir(parents=True, exist_ok=True)
+    try:
+        for info in zf.infolist():
+            if not include(info.filename):
+                continue
+            rel = _safe_name(info.filename, where)
+            target = dest.joinpath(*rel.parts)
+            if info.is_dir():
+                target.mkdir(parents=True, exist_ok=True)
+                continue
+            target.parent.mkdir(parents=True, exist_ok=True)
+            with open(target, "wb") as out:
+                _copy(zf, info, out.write, where)
+    except BaseException:
+        if created:
+            shutil.rmtree(dest, ignore_errors=True)
+        raise
+    return dest

@@ -1,0 +1,90 @@
+"""What a PythonFMU 0.7.0 binary needs in its FMU before ``fmi2Instantiate`` may be called.
+
+PythonFMU's ``PySlaveInstance`` constructor (pythonfmu-export/src/pythonfmu/PySlaveInstance.cpp,
+https://github.com/NTNU-IHB/PythonFMU, v0.7.0) does this in the host's interpreter:
+
+1. inserts the resource folder at ``sys.path[0]``;
+2. reads the first line of ``resources/slavemodule.txt`` as the module name (no stripping);
+3. ``findClass``: opens ``resources/<module>.py``. If the file cannot be opened it returns
+   NULL *without* a Python error set, so ``handle_py_exception`` does nothing and the
+   constructor goes on to ``PyObject_Call(NULL, ...)``: a segmentation fault (exit 139, no
+   message, the host's temporary folders left behind). An empty or missing
+   ``slavemodule.txt`` ends the same way (it opens ``resources/.py``);
+4. imports the module, compiles the file's text again and executes it (once more on every
+   instantiation: the ~9 KB kept per cycle), and takes the class with the deepest MRO that
+   contains ``Fmi2Slave``. A compile failure there calls ``Py_Finalize()`` on the host's
+   interpreter.
+
+:func:`check_loadable` checks 2 and 3 (and that the script compiles and defines or imports a
+class) on the unpacked FMU, so such an FMU is refused with a message instead. It recognises a
+PythonFMU binary by the ``/slavemodule.txt`` it reads; other FMUs pass untouched.
+"""
+
+from __future__ import annotations
+
+import ast
+import sys
+from pathlib import Path
+
+from quadfmu.fmi.ssp import SspError
+
+MARK = b"/slavemodule.txt"
+
+
+def binary_path(unzipdir: Path, model_identifier: str) -> Path:
+    from fmpy import platform, sharedLibraryExtension
+
+    return Path(unzipdir) / "binaries" / platform / f"{model_identifier}{sharedLibraryExtension}"
+
+
+def is_pythonfmu(binary: Path) -> bool:
+    try:
+        return MARK in binary.read_bytes()
+    except OSError:
+        return False
+
+
+def check_loadable(unzipdir: Path, model_identifier: str, label: str) -> None:
+    """Refuse an unpacked FMU whose binary is missing, or whose PythonFMU binary would crash
+    in ``fmi2Instantiate`` (see the module docstring). ``label`` names the FMU in messages."""
+    from fmpy import platform
+
+    binary = binary_path(unzipdir, model_identifier)
+    if not binary.is_file():
+        raise SspError(f"{label} has no binary for this platform "
+                       f"(binaries/{platform}/{binary.name} is missing)")
+    if not is_pythonfmu(binary):
+        return
+    resources = Path(unzipdir) / "resources"
+    pointer = resources / "slavemodule.txt"
+    hint = ("a PythonFMU FMU needs resources/slavemodule.txt naming its module and "
+            "resources/<module>.py; rebuild it with pythonfmu build")
+    if not pointer.is_file():
+        raise SspError(f"{label} lacks resources/slavemodule.txt, which its PythonFMU binary "
+                       f"reads ({hint})")
+    try:
+        module = pointer.read_bytes().decode("utf-8").split("\n", 1)[0]
+    except UnicodeDecodeError:
+        raise SspError(f"{label}: resources/slavemodule.txt is not UTF-8 text ({hint})") from None
+    if not module.isidentifier():
+        raise SspError(f"{label}: resources/slavemodule.txt names the module {module!r}, which is "
+                       f"not a Python module name ({hint})")
+    script = resources / f"{module}.py"
+    if not script.is_file():
+        raise SspError(f"{label} lacks resources/{module}.py, the slave script that "
+                       f"resources/slavemodule.txt names; its PythonFMU binary would crash in "
+                       f"fmi2Instantiate without it ({hint})")
+    try:
+        tree = ast.parse(script.read_bytes(), filename=f"resources/{module}.py")
+    except (SyntaxError, ValueError) as err:
+        raise SspError(f"{label}: resources/{module}.py does not compile: {err}") from None
+    if not any(isinstance(node, (ast.ClassDef, ast.ImportFrom)) for node in tree.body):
+        raise SspError(f"{label}: resources/{module}.py defines no class; PythonFMU needs one "
+                       "derived from Fmi2Slave")
+
+
+def forget_resources(unzipdir: Path) -> None:
+    """Remove the ``sys.path`` entries PythonFMU inserted for an FMU unpacked at ``unzipdir``
+    (one per instantiation, never removed by PythonFMU), once its instances are freed."""
+    prefix = str(Path(unzipdir))
+    sys.path[:] = [p for p in sys.path if not (isinstance(p, str) and p.startswith(prefix))]
