@@ -95,8 +95,11 @@ def own_params(component: str, md: Any, values: Mapping[str, Any],
     except (ParameterError, ValueError, TypeError) as err:
         import re
 
-        culprits = sorted((k for k in kw if re.search(rf"\b{re.escape(k)}\b", str(err))), key=len)
-        where = _source(sources, culprits[-1]) if culprits else ""
+        text = str(err)
+        found = {k: m.start() for k in kw if (m := re.search(rf"\b{re.escape(k)}\b", text))}
+        # the value the user gave on the command line first, then the first one named
+        culprits = sorted(found, key=lambda k: (not sources.get(k, "").startswith("--param"), found[k]))
+        where = _source(sources, culprits[0]) if culprits else ""
         raise ParameterError(f"{component}: {err}{where}") from None
 
 

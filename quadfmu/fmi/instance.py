@@ -154,6 +154,14 @@ class Component:
             forget_resources(self.unzipdir)
 
 
+def is_echo(msg: Message, earlier: list[Message]) -> bool:
+    """True for PythonFMU's ``Fatal py exception encountered: [call] PyObject_CallMethod``
+    message when the same instance already logged the error by name (our FMUs log it before
+    they raise): it repeats it with noise, so it is not shown again."""
+    return (msg.status == "fatal" and msg.text.startswith("Fatal py exception encountered")
+            and any(m.component == msg.component and m.status == "error" for m in earlier))
+
+
 _active_logger: Callable[[Message], None] | None = None
 
 

@@ -30,7 +30,7 @@ from typing import Any
 
 from quadfmu.fmi.checks import preflight
 from quadfmu.fmi.contract import ContractError, check_model_description
-from quadfmu.fmi.instance import STATUS, Component, Message, route_messages, typed_value
+from quadfmu.fmi.instance import STATUS, Component, Message, is_echo, route_messages, typed_value
 from quadfmu.fmi.ssp import ComponentSpec, SspError, read_system
 from quadfmu.models.errors import ParameterError, SimulationError
 from quadfmu.results import Result
@@ -70,10 +70,11 @@ def simulate_system(ssp: str | Path, stop_time: float | None = None, step: float
     messages: list[Message] = []
 
     def on_message(msg: Message) -> None:
+        echo = is_echo(msg, messages)
         messages.append(msg)
         if logger is not None:
             logger(msg)
-        elif msg.status not in ("ok",):
+        elif msg.status not in ("ok",) and not echo:
             print(str(msg), file=sys.stderr)
 
     system = read_system(ssp, plant_fmu)
@@ -245,7 +246,8 @@ def _check_finite(c: Component, t: float) -> None:
 
 def _describe(c: Component, call: str, t: float, err: Exception, messages: list[Message]) -> str:
     text = f"{c.name}: {call} failed at t = {t!r} s: {err}"
-    own = [m for m in messages if m.component == c.name and m.status != "ok"]
+    own = [m for i, m in enumerate(messages) if m.component == c.name and m.status != "ok"
+           and not is_echo(m, messages[:i])]
     if own:
         text += "\n" + "\n".join(f"  {m}" for m in own[-5:])
     elif not own:

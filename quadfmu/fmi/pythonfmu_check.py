@@ -88,3 +88,27 @@ def forget_resources(unzipdir: Path) -> None:
     (one per instantiation, never removed by PythonFMU), once its instances are freed."""
     prefix = str(Path(unzipdir))
     sys.path[:] = [p for p in sys.path if not (isinstance(p, str) and p.startswith(prefix))]
+
+
+def check_fmu_file(fmu: str | Path, label: str) -> None:
+    """:func:`check_loadable` on an FMU file: unpacked (within the archive limits) into a
+    temporary folder that is removed again. Raises :class:`SspError` naming what is wrong."""
+    import tempfile
+
+    from fmpy import read_model_description
+
+    from quadfmu.fmi.archive import ArchiveError, extract_all, open_archive
+
+    with tempfile.TemporaryDirectory(prefix="quadfmu_check_") as tmp:
+        try:
+            with open_archive(fmu, f"{label}: FMU") as zf:
+                extract_all(zf, Path(tmp), f"{label}: FMU {fmu}")
+        except ArchiveError as err:
+            raise SspError(str(err)) from None
+        try:
+            md = read_model_description(tmp, validate=False)
+        except Exception as err:  # FMPy raises bare exceptions
+            raise SspError(f"{label}: cannot read the model description of {fmu}: {err}") from None
+        if md.coSimulation is None:
+            raise SspError(f"{label}: {fmu} does not support co-simulation")
+        check_loadable(Path(tmp), md.coSimulation.modelIdentifier, f"{label}: {fmu}")

@@ -214,7 +214,7 @@ class CoreSlave(Fmi2Slave):
         self._initializing = True
         self._phase = INSTANTIATED
         self._t_next = 0.0
-        self._h_vetted = 0.0
+        self._h_vetted = math.nan  # vet the next step whatever its size
         _LIVE.add(self)
         self._params_dirty = True
         self._stale = True
@@ -520,6 +520,9 @@ class CoreSlave(Fmi2Slave):
         problem = cls._state_problem(state)
         if problem is None:
             return state
+        import gc
+
+        gc.collect()  # freed instances linger in reference cycles (their getters close over them)
         live = [s for s in list(_LIVE) if type(s) is cls]
         if len(live) == 1:
             live[0].log(f"{live[0].instance_name}: fmi2DeSerializeFMUstate refused: {problem}",
@@ -540,12 +543,13 @@ class CoreSlave(Fmi2Slave):
         self._apply_params(keep_state=False)
         self._restore_core_state(state["core"])
         self._stale = self._initializing
-        self._phase = state["phase"]
+        self._phase = _PHASES[state["phase"]]  # the module's own strings: compared with `is`
         self._t_next = float(state["t_next"])
-        self._h_vetted = 0.0
+        self._h_vetted = math.nan  # vet the next step whatever its size
 
 
 _ORDER = (INSTANTIATED, INITIALIZATION, STEPPING, TERMINATED, ERROR)
+_PHASES = {p: p for p in _ORDER}
 _INSTANTIATED = frozenset({INSTANTIATED})
 _INITIALIZATION = frozenset({INITIALIZATION})
 _SETTABLE = frozenset({INSTANTIATED, INITIALIZATION, STEPPING})

@@ -72,6 +72,7 @@ class OutputDir:
         if self.path.exists() and not self.path.is_dir():
             raise OutputDirError(f"--output-dir {self.path} is a file, not a folder")
         foreign = self.foreign()
+        foreign.sort(key=lambda rel: rel not in self.writes)  # those it would overwrite first
         if foreign and not self.force:
             shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5 else "")
             raise OutputDirError(

@@ -418,6 +418,14 @@ def _check_contract(candidate: str | Path, base: Mapping[str, Any],
         return frozenset()
     contract = check_model_description(md, "plant", parameters=list(base))
     report.mismatches += contract.mismatches
+    if not contract.mismatches:
+        from quadfmu.fmi.pythonfmu_check import check_fmu_file
+        from quadfmu.models.errors import QuadFmuError
+
+        try:
+            check_fmu_file(path, "plant")  # would it load at all (not crash the process)?
+        except QuadFmuError as err:
+            report.mismatches.append(str(err))
     report.missing_parameters = list(contract.missing_parameters)
     return frozenset(contract.missing_parameters)
 

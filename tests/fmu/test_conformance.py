@@ -223,9 +223,9 @@ class Loop:
         """The exchanged values, as the FMUs hold them now."""
         self.plant_y = self.s["plant"].getReal(self.vr["p_out"])
 
-    def step(self, t: float) -> list[float]:
+    def step(self, t: float, t_wind: float | None = None) -> list[float]:
         s, vr = self.s, self.vr
-        s["wind"].doStep(t, H)
+        s["wind"].doStep(t if t_wind is None else t_wind, H)
         wind = s["wind"].getReal(vr["w_out"])
         s["controller"].setReal(vr["c_in"], self.plant_y)
         s["controller"].doStep(t, H)
@@ -235,8 +235,10 @@ class Loop:
         self.plant_y = s["plant"].getReal(vr["p_out"])
         return self.plant_y + omega + wind
 
-    def run(self, k0: int, n: int) -> np.ndarray:
-        return np.array([self.step((k0 + k) * H) for k in range(n)])
+    def run(self, k0: int, n: int, wind_k0: int | None = None) -> np.ndarray:
+        """Steps k0 to k0 + n; the wind from wind_k0 on if given (its own time runs on)."""
+        return np.array([self.step((k0 + k) * H, None if wind_k0 is None else (wind_k0 + k) * H)
+                         for k in range(n)])
 
     def close(self) -> None:
         for c, slave in self.s.items():
@@ -260,7 +262,7 @@ def test_fmu_state_rolls_back_plant_controller_and_wind_completely(fmus):
     loop.s["plant"].setFMUstate(saved["plant"])
     loop.s["controller"].setFMUstate(saved["controller"])
     loop.read()
-    partial = loop.run(3000, 1000)
+    partial = loop.run(3000, 1000, wind_k0=4000)  # the wind's own clock runs on too
     assert not np.array_equal(first, partial)
     # columns: plant (6), Omegas (4), wind (6); the controller saw the restored plant...
     assert np.array_equal(first[0, 6:10], partial[0, 6:10])

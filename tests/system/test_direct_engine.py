@@ -125,12 +125,12 @@ def test_cli_writes_csv_with_component_columns(tmp_path):
 def test_cli_refuses_an_unknown_parameter_with_the_known_ones(tmp_path, capsys):
     rc = main(["simulate", "--engine", "direct", "--stop-time", "0.1", "--quiet",
                "--output", str(tmp_path / "r.csv"), "--param", "controller.rhoo=3"])
-    assert rc == 1
+    assert rc == 2  # bad input
     err = capsys.readouterr().err
     assert "rhoo" in err and "robust_mode" in err and "epsilon" in err
     rc = main(["simulate", "--engine", "direct", "--stop-time", "0.1", "--quiet",
                "--output", str(tmp_path / "r.csv"), "--param", "rotor.x=3"])
-    assert rc == 1 and "plant, controller, wind" in capsys.readouterr().err
+    assert rc == 2 and "plant, controller, wind" in capsys.readouterr().err
 
 
 def _imports(path: Path) -> set[str]:

@@ -108,14 +108,15 @@ def test_unknown_parameter_is_refused_with_the_known_ones(built):
         simulate_system(built.ssp, stop_time=0.01, parameters={"controller.robust_mode": "2.5"})
 
 
-def test_a_bad_parameter_value_stops_the_run_naming_component_and_variable(built):
+def test_a_bad_parameter_value_is_refused_before_instantiation_naming_component_and_variable(built):
     messages = []
-    with pytest.raises(SimulationError) as info:
+    with pytest.raises(ParameterError) as info:
         simulate_system(built.ssp, stop_time=0.01, parameters={"controller.robust_mode": "7"},
                         logger=messages.append)
     text = str(info.value)
-    assert "controller" in text and "robust_mode" in text and "t = 0.0" in text
-    assert any("robust_mode" in m.text for m in messages)  # it reached the FMU's logger
+    assert "controller" in text and "robust_mode must be 0, 1 or 2, got 7" in text
+    assert "--param controller.robust_mode" in text  # where the value came from
+    assert messages == []  # checked on the host: no FMU was instantiated
 
 
 @pytest.mark.parametrize(("case", "match"), [
@@ -219,7 +220,7 @@ def test_cli_runs_the_fmu_system_and_draws_the_plot(built, tmp_path):
     res = Result.read_csv(csv_path)
     assert res.names == COLUMNS and len(res) == 5001
     assert png.stat().st_size > 20_000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert main(["simulate", str(tmp_path / "nope.ssp"), "--quiet"]) == 1
+    assert main(["simulate", str(tmp_path / "nope.ssp"), "--quiet"]) == 2  # bad input
 
 
 def test_the_installed_console_script_runs(built, tmp_path):

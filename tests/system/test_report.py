@@ -33,6 +33,8 @@ def report(tmp_path_factory):
     out.mkdir()
     (out / "figures").mkdir()
     (out / "figures" / "stale.png").write_bytes(PNG)  # left by an earlier report: must go
+    (out / ".quadfmu-report.json").write_text(  # the earlier report's manifest: it is the report's
+        json.dumps({"tool": "quadfmu report", "files": ["figures/stale.png"]}))
     stdout = io.StringIO()
     with contextlib.redirect_stdout(stdout):
         rc = main(["report", "--quick", "--output-dir", str(out), "--headline", str(base / "headline.md")])
