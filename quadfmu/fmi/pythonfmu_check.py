@@ -26,6 +26,7 @@ import ast
 import sys
 from pathlib import Path
 
+from quadfmu.fmi.loader import REAL_BINARY
 from quadfmu.fmi.ssp import SspError
 
 MARK = b"/slavemodule.txt"
@@ -53,7 +54,10 @@ def check_loadable(unzipdir: Path, model_identifier: str, label: str) -> None:
     if not binary.is_file():
         raise SspError(f"{label} has no binary for this platform "
                        f"(binaries/{platform}/{binary.name} is missing)")
-    if not is_pythonfmu(binary):
+    # this project's FMUs put a native loader at <modelIdentifier>.so and PythonFMU's own
+    # binary beside it (quadfmu.fmi.loader): check the binary that reads slavemodule.txt
+    wrapped = binary.with_name(REAL_BINARY)
+    if not is_pythonfmu(binary) and not (wrapped.is_file() and is_pythonfmu(wrapped)):
         return
     resources = Path(unzipdir) / "resources"
     pointer = resources / "slavemodule.txt"
