@@ -8,7 +8,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from quadfmu.models.errors import QuadFmuError
+from quadfmu.exits import guarded, warn
 
 DEFAULT_SSP = Path("ssp") / "quadrotor.ssp"
 
@@ -39,8 +39,9 @@ class ProgressBar:
         self.stream.flush()
 
 
-def _add_simulate(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("simulate", help="run the closed loop (default scenario: the seed's experiment)")
+def _add_simulate(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
+    p = sub.add_parser("simulate", help="run the closed loop (default scenario: the seed's experiment)",
+                       parents=[common])
     p.add_argument("ssp", nargs="?", default=None,
                    help=f"system description (default: {DEFAULT_SSP}; not used by --engine direct)")
     p.add_argument("--engine", choices=("fmpy", "direct"), default="fmpy",
@@ -63,6 +64,8 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plot", default=None, metavar="PNG",
                    help="also draw the run into this image (.png, .pdf, .svg...)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    p.add_argument("--strict", action="store_true",
+                   help="refuse, rather than warn about, an FMU input that is neither connected nor set")
 
 
 def _simulate(args: argparse.Namespace) -> int:
@@ -72,7 +75,9 @@ def _simulate(args: argparse.Namespace) -> int:
     stop = args.stop_time if args.stop_time is not None else STOP_TIME
     step = args.step if args.step is not None else STEP
     progress = None if args.quiet else ProgressBar("simulating")
-    record = [n.strip() for n in args.record.split(",") if n.strip()] if args.record else None
+    record = [n.strip() for n in args.record.split(",") if n.strip()] if args.record is not None else None
+    if record == []:
+        warn("simulate", f"--record {args.record!r} names no column: the file will hold only time")
     from quadfmu.simulate import run_simulation
 
     return run_simulation(args, overrides, stop, step, record, progress, DEFAULT_SSP)
@@ -82,29 +87,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="quadfmu",
         description="Robust inverse dynamics quadrotor attitude control as FMI 2.0 co-simulation")
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--debug", action="store_true", help="show the traceback of an error")
     sub = parser.add_subparsers(dest="command", required=True)
-    _add_simulate(sub)
+    _add_simulate(sub, common)
     # light at import: the heavy imports happen in run()
     from quadfmu.studies import validate
     from quadfmu.studies.report import command as report
 
     report.add_arguments(sub.add_parser(
-        "report", help="reproduce the seed's evaluation and go past it (Markdown, HTML, PNG, JSON)"))
+        "report", help="reproduce the seed's evaluation and go past it (Markdown, HTML, PNG, JSON)",
+        parents=[common]))
     validate.add_arguments(sub.add_parser(
-        "validate", help="check a third-party plant FMU against the contract and our plant"))
+        "validate", help="check a third-party plant FMU against the contract and our plant",
+        parents=[common]))
     args = parser.parse_args(argv)
-    try:
-        if args.command == "simulate":
-            return _simulate(args)
-        if args.command == "report":
-            return report.run(args)
-        if args.command == "validate":
-            return validate.run(args)
-    except QuadFmuError as err:
-        print(f"quadfmu {args.command}: error: {err}", file=sys.stderr)
-        return 1
-    parser.error(f"unknown command {args.command}")
-    return 2
+    commands = {"simulate": _simulate, "report": report.run, "validate": validate.run}
+    if args.command not in commands:
+        parser.error(f"unknown command {args.command}")
+    # exit codes and messages: quadfmu/exits.py (0 ok, 1 run failed, 2 bad input, 130/143)
+    return guarded(args.command, lambda: commands[args.command](args), debug=args.debug)
 
 
 if __name__ == "__main__":

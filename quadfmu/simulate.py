@@ -2,8 +2,9 @@
 before anything runs, the results streamed to their file while the run goes, partial files
 for a run that fails or is interrupted, SIGINT/SIGTERM, the plot and the summary lines.
 
-Exit codes: 0 done, 1 the run failed (the error is raised to the CLI), 2 an output path is
-refused, 130 / 143 interrupted by SIGINT / SIGTERM.
+Exit codes (quadfmu/exits.py): 0 done, 1 the run failed, 2 bad input (an output path
+refused: :class:`OutputPathError`, raised to the CLI like any refused input), 130 / 143
+interrupted by SIGINT / SIGTERM (returned here, after the one line that says so).
 """
 
 from __future__ import annotations
@@ -42,19 +43,15 @@ def run_simulation(args: argparse.Namespace, overrides: Mapping[str, str], stop:
     from quadfmu.models.scenario import Scenario
 
     with stop_on_signals():
-        try:
-            ssp = None if args.engine == "direct" else Path(args.ssp or default_ssp)
-            reads = [p for p in (ssp, args.plant) if p is not None]
-            output = check_output(args.output, "--output", OUTPUT_FORMATS, reads)
-            plot = None
-            if args.plot:
-                plot = check_output(args.plot, "--plot", _plot_formats(), reads + [output])
-                missing = [c for c in PLOT_COLUMNS[:3] if record is not None and c not in record]
-                if missing:
-                    raise OutputPathError(f"--plot draws {', '.join(missing)}: add them to --record")
-        except OutputPathError as err:
-            print(f"quadfmu simulate: error: {err}", file=sys.stderr)
-            return 2
+        ssp = None if args.engine == "direct" else Path(args.ssp or default_ssp)
+        reads = [p for p in (ssp, args.plant) if p is not None]
+        output = check_output(args.output, "--output", OUTPUT_FORMATS, reads)
+        plot = None
+        if args.plot:
+            plot = check_output(args.plot, "--plot", _plot_formats(), reads + [output])
+            missing = [c for c in PLOT_COLUMNS[:3] if record is not None and c not in record]
+            if missing:
+                raise OutputPathError(f"--plot draws {', '.join(missing)}: add them to --record")
         try:
             return _run(args, overrides, stop, step, record, progress, ssp, output, plot, Scenario)
         except Interrupted as stopped:
@@ -81,6 +78,12 @@ def _run(args: argparse.Namespace, overrides: Mapping[str, str], stop: float, st
             if args.plant:
                 raise QuadFmuError("--plant needs the fmpy engine (the direct engine runs no FMU)")
             scenario = scenario_cls().with_overrides(overrides)
+            from quadfmu.exits import warn
+            from quadfmu.fmi.checks import setting_warnings
+
+            for text in setting_warnings(scenario.controller, scenario.plant, step, stop,
+                                         algorithm=args.algorithm):
+                warn("simulate", text)
             recorder.signals.update(_model_signals())
             simulate_direct(scenario, stop_time=stop, step=step, record_every=args.decimate,
                             progress=progress, algorithm=args.algorithm, record=record,
@@ -90,7 +93,8 @@ def _run(args: argparse.Namespace, overrides: Mapping[str, str], stop: float, st
 
             simulate_system(ssp, stop_time=args.stop_time, step=args.step, parameters=overrides,
                             plant_fmu=args.plant, algorithm=args.algorithm, record=record,
-                            record_every=args.decimate, progress=progress, recorder=recorder)
+                            record_every=args.decimate, progress=progress, strict=args.strict,
+                            recorder=recorder)
     except (SimulationError, Interrupted) as err:
         failure = err
     run_wall = time.perf_counter() - started

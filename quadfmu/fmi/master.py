@@ -28,8 +28,9 @@ from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
+from quadfmu.fmi.checks import preflight
 from quadfmu.fmi.contract import ContractError, check_model_description
-from quadfmu.fmi.instance import STATUS, Component, Message, route_messages, typed_value
+from quadfmu.fmi.instance import STATUS, Component, Message, is_echo, route_messages, typed_value
 from quadfmu.fmi.ssp import ComponentSpec, SspError, read_system
 from quadfmu.interrupt import STOP, Interrupted, check, stop_on_signals
 from quadfmu.models.errors import ParameterError, SimulationError
@@ -54,7 +55,7 @@ def simulate_system(ssp: str | Path, stop_time: float | None = None, step: float
                     record: Iterable[str] | None = None, record_every: int = 1,
                     progress: Callable[[int, int], None] | None = None,
                     logger: Callable[[Message], None] | None = None,
-                    start_time: float | None = None,
+                    start_time: float | None = None, strict: bool = False,
                     recorder: Recorder | None = None) -> Result | None:
     """Run the system of an SSP and return the recorded outputs (see the module docstring).
 
@@ -64,6 +65,7 @@ def simulate_system(ssp: str | Path, stop_time: float | None = None, step: float
     result is what it keeps (None if it keeps nothing).
     ``logger`` receives every FMU message (default: warnings and errors go to stderr).
     Time is ``start_time + k * step``; both default to the SSD's DefaultExperiment.
+    An FMU input neither connected nor given a value is warned about (``strict``: refused).
     A SIGINT or SIGTERM stops the run at the next communication point with
     :class:`~quadfmu.interrupt.Interrupted` (the partial result in its ``result``)."""
     from quadfmu.engine import step_count
@@ -75,10 +77,11 @@ def simulate_system(ssp: str | Path, stop_time: float | None = None, step: float
     messages: list[Message] = []
 
     def on_message(msg: Message) -> None:
+        echo = is_echo(msg, messages)
         messages.append(msg)
         if logger is not None:
             logger(msg)
-        elif msg.status not in ("ok",) and not STOP[0]:  # after a Ctrl-C: the FMUs are not at fault
+        elif msg.status not in ("ok",) and not echo and not STOP[0]:  # after Ctrl-C: no FMU at fault
             print(str(msg), file=sys.stderr)
 
     recorder = recorder if recorder is not None else Recorder()
@@ -158,7 +161,8 @@ def simulate_system(ssp: str | Path, stop_time: float | None = None, step: float
                         continue
                     raise SspError(f"{c.name}: the parameter set names {name!r}, which "
                                    f"{c.spec.fmu.name} has not as a parameter")
-                values[c.name][name] = typed_value(v.type, text, f"{c.name}.{name}")
+                values[c.name][name] = typed_value(
+                    v.type, text, f"{c.name}.{name} (in {c.spec.origin.get(name, 'its parameter set')})")
         connected_inputs = {(b, bc) for _, _, b, bc in system.connections}
         for key, text in (parameters or {}).items():
             comp, _, name = key.partition(".")
@@ -176,6 +180,8 @@ def simulate_system(ssp: str | Path, stop_time: float | None = None, step: float
             if (comp, name) in connected_inputs:
                 raise ParameterError(f"{key} is a connected input: its value comes from the connection")
             values[comp][name] = typed_value(v.type, text, key)
+        preflight(components, system, values, {k for k in (parameters or {})}, t0, stop, h,
+                  algorithm, strict)
         if skipped:
             print(f"quadfmu: {len(skipped)} parameter(s) the plant FMU lacks were skipped: "
                   f"{', '.join(skipped)}", file=sys.stderr)
@@ -257,7 +263,8 @@ def _check_finite(c: Component, t: float) -> None:
 
 def _describe(c: Component, call: str, t: float, err: Exception, messages: list[Message]) -> str:
     text = f"{c.name}: {call} failed at t = {t!r} s: {err}"
-    own = [m for m in messages if m.component == c.name and m.status != "ok"]
+    own = [m for i, m in enumerate(messages) if m.component == c.name and m.status != "ok"
+           and not is_echo(m, messages[:i])]
     if own:
         text += "\n" + "\n".join(f"  {m}" for m in own[-5:])
     elif not own:

@@ -109,29 +109,45 @@ def test_record_and_decimate_limit_what_is_written(built, tmp_path, engine):
     assert np.array_equal(back.array("plant.theta"), ref.array("plant.theta")[::10])
 
 
+DIVERGE = {"plant.Ix": "1e-9", "plant.Kmx": "0", "controller.rho": "1e6", "controller.Omega_max": "1e12"}
+"""Parameters with which the closed loop diverges about 1 s into the run."""
+
+
+def _params(values: dict[str, str]) -> list[str]:
+    return [a for k, v in values.items() for a in ("--param", f"{k}={v}")]
+
+
 def test_a_failing_run_keeps_the_previous_file_and_writes_the_partial_one(built, tmp_path, capsys):
     keep = tmp_path / "keep.csv"
-    assert main(["simulate", str(built.ssp), "--stop-time", "1", "--quiet", "--output", str(keep)]) == 0
+    assert main(["simulate", str(built.ssp), "--stop-time", "2", "--quiet", "--output", str(keep)]) == 0
     before = keep.read_bytes()
     capsys.readouterr()
-    assert main(["simulate", str(built.ssp), "--stop-time", "1", "--quiet", "--output", str(keep),
-                 "--param", "plant.m=0"]) == 1
+    # refused before the run: nothing written at all
+    assert main(["simulate", str(built.ssp), "--stop-time", "2", "--quiet", "--output", str(keep),
+                 "--param", "plant.m=0"]) == 2
+    assert keep.read_bytes() == before and not partial_path(keep).exists()
+    capsys.readouterr()
+    # failing during the run: the old file stays, the rows up to the failure go beside it
+    assert main(["simulate", str(built.ssp), "--stop-time", "2", "--quiet", "--output", str(keep)]
+                + _params(DIVERGE)) == 1
     assert keep.read_bytes() == before  # not a header-only file, as before
     partial = read(partial_path(keep))
-    assert len(partial) == 0 and "plant parameter m must be > 0" in partial.meta["partial"]
+    assert 100 < len(partial) < 2001 and partial.meta["partial"].startswith("plant: ")
+    assert "diverged" in partial.meta["partial"]
     lines = partial_path(keep).read_text().splitlines()
-    assert lines[-1].startswith("# partial: plant: ") and len(lines) == 2  # header, reason
+    assert lines[-1].startswith("# partial: plant: ") and len(lines) == len(partial) + 2
     err = capsys.readouterr().err
-    assert f"wrote {partial_path(keep)} (0 rows" in err and f"{keep} left as it was" in err
-    # a run that fails part way: its rows in the partial Parquet file, the reason in its metadata
+    assert (f"wrote {partial_path(keep)} ({len(partial)} rows, up to the failure); "
+            f"{keep} left as it was") in err
+    assert pd.read_csv(partial_path(keep), comment="#").shape == (len(partial), len(COLUMNS))
+    # the same with the direct engine and Parquet: the reason in the file's metadata
     out = tmp_path / "div.parquet"
-    assert main(["simulate", "--engine", "direct", "--stop-time", "3", "--quiet", "--output", str(out),
-                 "--param", "plant.Ix=1e-9", "--param", "plant.Kmx=0", "--param", "controller.rho=1e6",
-                 "--param", "controller.Omega_max=1e12"]) == 1
+    assert main(["simulate", "--engine", "direct", "--stop-time", "3", "--quiet", "--output", str(out)]
+                + _params(DIVERGE)) == 1
     assert not out.exists()
     div = read(partial_path(out))
-    assert 100 < len(div) < 3001 and "must be finite" in div.meta["partial"]
-    assert pq.read_metadata(partial_path(out)).metadata[b"quadfmu.partial"].startswith(b"controller failed")
+    assert 100 < len(div) < 3001 and " failed at t = " in div.meta["partial"]
+    assert pq.read_metadata(partial_path(out)).metadata[b"quadfmu.partial"] == div.meta["partial"].encode()
     assert np.array_equal(div.array("time"), np.arange(len(div)) * 1e-3)
     assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
 
