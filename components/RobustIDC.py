@@ -34,6 +34,7 @@ _PARAMETERS = {
     "epsilon": ("tunable", "1", "Boundary-layer thickness on ||z|| (eq. 38); z has the scaling of P, no unit"),
     "exact_compensation": ("tunable", "", "False: M_hat = I_B, N_hat = 0 (eq. 40); true: exact M, N"),
     "tilt_compensation": ("tunable", "", "True: thrust m g / (cos phi cos theta); false: m g"),
+    "external_references": ("tunable", "", "True: references, rates, accelerations and thrust from the *_cmd inputs (free flight); false: internal cubics and m g (the stand)"),
     "Omega_min": ("tunable", "rad/s", "Lower rotor-speed limit of the mixer"),
     "Omega_max": ("tunable", "rad/s", "Upper rotor-speed limit of the mixer"),
     "phi_t0": ("tunable", "s", "Roll reference: start of the cubic segment"),
@@ -98,6 +99,16 @@ VARIABLES = (
     Var("phi_dot", "input", "continuous", 0.0, "rad/s", "Measured roll angle rate"),
     Var("theta_dot", "input", "continuous", 0.0, "rad/s", "Measured pitch angle rate"),
     Var("psi_dot", "input", "continuous", 0.0, "rad/s", "Measured yaw angle rate"),
+    Var("phi_cmd", "input", "continuous", 0.0, "rad", "Commanded roll reference (read with external_references)"),
+    Var("theta_cmd", "input", "continuous", 0.0, "rad", "Commanded pitch reference (read with external_references)"),
+    Var("psi_cmd", "input", "continuous", 0.0, "rad", "Commanded yaw reference (read with external_references)"),
+    Var("phi_cmd_dot", "input", "continuous", 0.0, "rad/s", "Rate of the commanded roll reference"),
+    Var("theta_cmd_dot", "input", "continuous", 0.0, "rad/s", "Rate of the commanded pitch reference"),
+    Var("psi_cmd_dot", "input", "continuous", 0.0, "rad/s", "Rate of the commanded yaw reference"),
+    Var("phi_cmd_ddot", "input", "continuous", 0.0, "rad/s2", "Acceleration of the commanded roll reference"),
+    Var("theta_cmd_ddot", "input", "continuous", 0.0, "rad/s2", "Acceleration of the commanded pitch reference"),
+    Var("psi_cmd_ddot", "input", "continuous", 0.0, "rad/s2", "Acceleration of the commanded yaw reference"),
+    Var("thrust_cmd", "input", "continuous", _P.m * _P.g, "N", "Commanded total thrust (read with external_references)"),
 ) + tuple(Var(n, "output", "discrete", None, u, d) for n, (u, d) in _OUTPUTS.items()) + tuple(
     Var(n, "calculatedParameter", "tunable", None, "1", d)
     for n, d in _CALCULATED.items()

@@ -1,5 +1,9 @@
 """The direct engine: the closed loop over the core models, with no FMI in between.
 
+A scenario with a ``position`` loop is the flight system: the order is then wind, position,
+controller, plant (the position loop samples the plant at t_k and the controller reads its
+commands of t_k), and the columns gain ``position.*``.
+
 It is the reference that runs through the FMUs must reproduce, so it follows the
 co-simulation master's semantics exactly (Gauss-Seidel in the order wind, controller, plant,
 fixed communication step h, time t_k = t_0 + k h from an integer counter):
@@ -19,10 +23,12 @@ from collections.abc import Callable
 
 from quadfmu.models import controller as ctrl_mod
 from quadfmu.models import plant as plant_mod
+from quadfmu.models import position as position_mod
 from quadfmu.models import wind as wind_mod
 from quadfmu.models.controller import RobustIDC
 from quadfmu.models.errors import ParameterError, QuadFmuError, SimulationError
 from quadfmu.models.plant import Quadrotor
+from quadfmu.models.position import PositionController
 from quadfmu.models.scenario import STEP, STOP_TIME, Scenario
 from quadfmu.models.wind import WindGenerator
 from quadfmu.results import Result
@@ -31,7 +37,9 @@ COLUMNS = (("time",)
            + tuple(f"plant.{n}" for n in plant_mod.OUTPUT_NAMES)
            + tuple(f"controller.{n}" for n in ctrl_mod.OUTPUT_NAMES)
            + tuple(f"wind.{n}" for n in wind_mod.OUTPUT_NAMES))
-"""Columns of a direct-engine result, in order."""
+"""Columns of a direct-engine result of the stand, in order."""
+FLIGHT_COLUMNS = COLUMNS + tuple(f"position.{n}" for n in position_mod.OUTPUT_NAMES)
+"""Columns of a direct-engine result of the flight system, in order."""
 
 
 def step_count(start: float, stop: float, step: float) -> int:
@@ -68,6 +76,9 @@ def simulate_direct(scenario: Scenario | None = None, stop_time: float = STOP_TI
         raise ParameterError(f"algorithm must be gauss-seidel or jacobi, got {algorithm!r}")
     jacobi = algorithm == "jacobi"
     n = step_count(start_time, stop_time, step)
+    if scenario.position is not None:
+        return _simulate_flight(scenario, n, step, start_time, stop_time, record_every,
+                                progress, algorithm)
     plant = Quadrotor(scenario.plant)
     controller = RobustIDC(scenario.controller)
     wind = WindGenerator(scenario.wind)
@@ -102,6 +113,52 @@ def simulate_direct(scenario: Scenario | None = None, stop_time: float = STOP_TI
             y_plant = plant_outputs()
             if (k + 1) % record_every == 0:
                 rows.append((start_time + (k + 1) * step,) + y_plant + y_ctrl + y_wind)
+            if progress is not None and k % 1000 == 0:
+                progress(k, n)
+    except QuadFmuError as err:
+        raise SimulationError(
+            f"{stage} failed at t = {t!r} s (step {k}): {err}", result=result) from err
+    if progress is not None:
+        progress(n, n)
+    return result
+
+
+def _simulate_flight(scenario: Scenario, n: int, step: float, start_time: float, stop_time: float,
+                     record_every: int, progress: Callable[[int, int], None] | None,
+                     algorithm: str) -> Result:
+    """The loop of :func:`simulate_direct` with the position loop between wind and controller."""
+    jacobi = algorithm == "jacobi"
+    plant = Quadrotor(scenario.plant)
+    controller = RobustIDC(scenario.controller)
+    wind = WindGenerator(scenario.wind)
+    position = PositionController(scenario.position)
+    result = Result(FLIGHT_COLUMNS, meta={"engine": "direct", "step": step, "stop_time": stop_time,
+                                          "algorithm": algorithm, "system": "flight"})
+    rows = result.rows
+    t = start_time
+    y_plant = plant.outputs()
+    y_pos = position.initial(t, y_plant[9:15] + (y_plant[2],))
+    y_ctrl = controller.compute(t, *y_plant[:6], *y_pos[:10])
+    y_wind = wind.output(t)
+    rows.append((t,) + y_plant + y_ctrl + y_wind + y_pos)
+    stage = "wind"
+    k = 0
+    try:
+        for k in range(n):
+            t = start_time + k * step
+            held_ctrl = y_ctrl[:4] + y_wind
+            held_cmd = y_pos[:10]
+            stage = "wind"
+            y_wind = wind.step(t, step)
+            stage = "position"
+            y_pos = position.step(t, step, y_plant[9:15] + (y_plant[2],))
+            stage = "controller"
+            y_ctrl = controller.compute(t, *y_plant[:6], *(held_cmd if jacobi else y_pos[:10]))
+            stage = "plant"
+            plant.step(step, held_ctrl if jacobi else y_ctrl[:4] + y_wind)
+            y_plant = plant.outputs()
+            if (k + 1) % record_every == 0:
+                rows.append((start_time + (k + 1) * step,) + y_plant + y_ctrl + y_wind + y_pos)
             if progress is not None and k % 1000 == 0:
                 progress(k, n)
     except QuadFmuError as err:

@@ -21,7 +21,7 @@ _PLANT_UNITS = {"Omega1": "rad/s", "Omega2": "rad/s", "Omega3": "rad/s", "Omega4
 
 ROLES = {
     "plant": (plant.INPUT_NAMES, plant.OUTPUT_NAMES),
-    "controller": (controller.INPUT_NAMES, ("Omega1", "Omega2", "Omega3", "Omega4")),
+    "controller": (controller.MEASUREMENT_NAMES, ("Omega1", "Omega2", "Omega3", "Omega4")),
     "wind": ((), wind.OUTPUT_NAMES),
 }
 """Required (inputs, outputs) of each role; all Real."""

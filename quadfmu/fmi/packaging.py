@@ -56,6 +56,7 @@ UNIT_BASE = {
     "N.m": {"kg": 1, "m": 2, "s": -2}, "kg.m2": {"kg": 1, "m": 2},
     "N.s/m": {"kg": 1, "s": -1}, "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
     "N.s2/rad2": {"kg": 1, "m": 1, "rad": -2}, "N.m.s2/rad2": {"kg": 1, "m": 2, "rad": -2},
+    "1/s": {"s": -1}, "1/s2": {"s": -2}, "1/s3": {"s": -3},
     "1": {},
 }
 """SI base-unit exponents of the units the tables use (FMI BaseUnit attributes)."""

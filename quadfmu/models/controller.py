@@ -29,8 +29,16 @@ from quadfmu.models.errors import InputError
 from quadfmu.models.params import ControllerParams
 from quadfmu.models.trajectory import CubicSegment
 
-INPUT_NAMES = ("phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot")
-"""The controller's inputs (measurements from the plant), in the order of :meth:`compute`."""
+MEASUREMENT_NAMES = ("phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot")
+"""The measurements from the plant, the first inputs of :meth:`RobustIDC.compute`."""
+
+COMMAND_NAMES = ("phi_cmd", "theta_cmd", "psi_cmd", "phi_cmd_dot", "theta_cmd_dot",
+                 "psi_cmd_dot", "phi_cmd_ddot", "theta_cmd_ddot", "psi_cmd_ddot", "thrust_cmd")
+"""The commands of an outer loop (references, rates, accelerations, total thrust), read
+only with ``external_references``; :data:`quadfmu.models.position.COMMAND_NAMES` agrees."""
+
+INPUT_NAMES = MEASUREMENT_NAMES + COMMAND_NAMES
+"""The controller's inputs, in the order of :meth:`RobustIDC.compute`."""
 
 OUTPUT_NAMES = (
     "Omega1", "Omega2", "Omega3", "Omega4",
@@ -142,21 +150,33 @@ class RobustIDC:
         return out
 
     def compute(self, t: float, phi: float, theta: float, psi: float, phi_dot: float,
-                theta_dot: float, psi_dot: float) -> tuple[float, ...]:
+                theta_dot: float, psi_dot: float, *commands: float) -> tuple[float, ...]:
         """One sample of the law at time t; returns the values of :data:`OUTPUT_NAMES`.
 
-        A non-finite measurement raises :class:`InputError` naming it."""
-        if not math.isfinite(phi + theta + psi + phi_dot + theta_dot + psi_dot):
-            meas = (phi, theta, psi, phi_dot, theta_dot, psi_dot)
-            for i, value in enumerate(meas):  # slow path: name the input at fault
-                if not math.isfinite(value):
-                    raise InputError(
-                        f"controller input {INPUT_NAMES[i]} must be finite, got {value!r}")
+        ``commands`` are the inputs of :data:`COMMAND_NAMES`. They are used, and must all be
+        given, only with ``external_references``: then they replace the internal cubics and
+        the thrust m g. A non-finite input that is used raises :class:`InputError` naming it."""
         p = self.params
+        external = p.external_references
+        if not math.isfinite(phi + theta + psi + phi_dot + theta_dot + psi_dot
+                             + (sum(commands) if external else 0.0)):
+            for name, value in zip(INPUT_NAMES, (phi, theta, psi, phi_dot, theta_dot, psi_dot)
+                                   + commands):  # slow path: name the input at fault
+                if not math.isfinite(value):
+                    raise InputError(f"controller input {name} must be finite, got {value!r}")
         gx, gy, gz = self.gains
-        rx, drx, ddrx = self.references[0](t)
-        ry, dry, ddry = self.references[1](t)
-        rz, drz, ddrz = self.references[2](t)
+        if external:
+            if len(commands) != len(COMMAND_NAMES):
+                raise InputError(f"external references need the {len(COMMAND_NAMES)} inputs "
+                                 f"{', '.join(COMMAND_NAMES)}; got {len(commands)} values")
+            rx, ry, rz, drx, dry, drz, ddrx, ddry, ddrz, thrust = commands
+        else:
+            rx, drx, ddrx = self.references[0](t)
+            ry, dry, ddry = self.references[1](t)
+            rz, drz, ddrz = self.references[2](t)
+            thrust = self.hover_thrust
+            if p.tilt_compensation:
+                thrust /= max(math.cos(phi) * math.cos(theta), 0.5)
         ex, ey, ez = rx - phi, ry - theta, rz - psi
         dex, dey, dez = drx - phi_dot, dry - theta_dot, drz - psi_dot
         zx = gx.a * ex + gx.b * dex
@@ -176,9 +196,6 @@ class RobustIDC:
             tau_x, tau_y, tau_z = self._exact(phi, theta, phi_dot, theta_dot, psi_dot, vx, vy, vz)
         else:
             tau_x, tau_y, tau_z = p.Ix * vx, p.Iy * vy, p.Iz * vz
-        thrust = self.hover_thrust
-        if p.tilt_compensation:
-            thrust /= max(math.cos(phi) * math.cos(theta), 0.5)
         o1, o2, o3, o4, n_sat = mix(thrust, tau_x, tau_y, tau_z, p.d, p.b, p.k,
                                     p.Omega_min, p.Omega_max)
         return (o1, o2, o3, o4, rx, ry, rz, drx, dry, drz, ex, ey, ez, dex, dey, dez,

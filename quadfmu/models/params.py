@@ -157,6 +157,10 @@ class ControllerParams:
     tilt_compensation: bool = False
     """False: the total thrust is the hover thrust m g (the seed's stand). True: m g divided by
     cos(phi) cos(theta) (floored at 0.5), a feed-forward that holds altitude roughly in flight."""
+    external_references: bool = False
+    """False: the references are the internal cubics below and the thrust is m g (the seed's
+    stand). True: the references, their rates and accelerations, and the total thrust come
+    from the inputs phi_cmd ... thrust_cmd (an outer position loop, free flight)."""
     Omega_min: float = 0.0
     """Lower rotor-speed limit of the mixer (rad/s)."""
     Omega_max: float = 600.0

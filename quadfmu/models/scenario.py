@@ -1,6 +1,8 @@
-"""The default scenario (the seed's experiment) and ``component.name=value`` overrides.
+"""The default scenarios and ``component.name=value`` overrides.
 
-Components are named ``plant``, ``controller`` and ``wind`` everywhere: in the SSP, in the
+Two systems: the stand (the seed's experiment: ``plant``, ``controller`` and ``wind``) and
+free flight (the same three with the plant off the stand, plus the outer loop ``position``;
+:func:`flight_scenario`). The components have these names everywhere: in the SSP, in the
 result columns, and in parameter overrides such as ``controller.robust_mode=0``.
 """
 
@@ -13,14 +15,38 @@ from typing import Any
 
 from quadfmu.models.errors import ParameterError
 from quadfmu.models.params import ControllerParams, PlantParams, with_overrides
-from quadfmu.models.wind import WindParams, default_scenario_wind
+from quadfmu.models.position import FLIGHT_KD, PositionParams
+from quadfmu.models.wind import MODERATE_W20, WindParams, default_scenario_wind
 
 COMPONENTS = ("plant", "controller", "wind")
+FLIGHT_COMPONENTS = COMPONENTS + ("position",)
 
 STOP_TIME = 10.0
 """Length of the default scenario (s)."""
 STEP = 1e-3
 """Communication step of the default scenario (s), the seed's 1 ms."""
+FLIGHT_STOP_TIME = 30.0
+"""Length of the default flight mission (s): the square, then a hold."""
+
+FLIGHT_OVERRIDES: dict[str, Any] = {
+    "plant.on_stand": False,
+    "plant.z0": -1.0,
+    "plant.Kdx": FLIGHT_KD[0],
+    "plant.Kdy": FLIGHT_KD[1],
+    "plant.Kdz": FLIGHT_KD[2],
+    "controller.external_references": True,
+    "wind.turbulence_w20": MODERATE_W20,
+    "wind.altitude": 1.0,
+    "wind.tau_pulse_amp_x": 0.0,
+    "wind.tau_step_y": 0.0,
+    "wind.tau_sin_amp_z": 0.0,
+}
+"""What the flight system changes from the components' defaults (its .ssv sets say the same):
+the plant flies from hover at 1 m altitude over the origin with the drag of
+:data:`~quadfmu.models.position.FLIGHT_KD`, the controller takes its references and thrust
+from the position loop, and the wind is the (3, 0, 0) m/s mean with moderate Dryden
+turbulence (the stand's torque disturbances off). The position loop's defaults are the
+mission: the 2 m square, then a hold."""
 
 
 @dataclass(frozen=True)
@@ -30,16 +56,27 @@ class Scenario:
     plant: PlantParams = field(default_factory=PlantParams)
     controller: ControllerParams = field(default_factory=ControllerParams)
     wind: WindParams = field(default_factory=default_scenario_wind)
+    position: PositionParams | None = None
+    """The outer position loop; None on the stand."""
+
+    @property
+    def components(self) -> tuple[str, ...]:
+        return COMPONENTS if self.position is None else FLIGHT_COMPONENTS
+
+    @property
+    def system(self) -> str:
+        """``stand`` or ``flight``."""
+        return "stand" if self.position is None else "flight"
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
         """A copy with ``{"controller.rho": 10, ...}`` applied (values may be strings)."""
-        per_component: dict[str, dict[str, Any]] = {c: {} for c in COMPONENTS}
+        per_component: dict[str, dict[str, Any]] = {c: {} for c in self.components}
         for key, value in overrides.items():
             comp, _, name = key.partition(".")
             if comp not in per_component or not name:
                 raise ParameterError(
                     f"parameter {key!r} must be written component.name with component one of "
-                    f"{', '.join(COMPONENTS)}")
+                    f"{', '.join(self.components)}")
             per_component[comp][name] = value
         changes = {}
         for comp, values in per_component.items():
@@ -55,11 +92,25 @@ class Scenario:
     def parameters(self) -> dict[str, Any]:
         """Every parameter as ``{"plant.m": 4.493, ...}``."""
         out: dict[str, Any] = {}
-        for comp in COMPONENTS:
+        for comp in self.components:
             params = getattr(self, comp)
             for f in dataclasses.fields(params):
                 out[f"{comp}.{f.name}"] = getattr(params, f.name)
         return out
+
+
+def flight_scenario() -> Scenario:
+    """The default flight mission (see :data:`FLIGHT_OVERRIDES`)."""
+    return Scenario(position=PositionParams()).with_overrides(FLIGHT_OVERRIDES)
+
+
+def scenario_for(system: str) -> Scenario:
+    """The default scenario of a system, ``stand`` or ``flight``."""
+    if system == "stand":
+        return Scenario()
+    if system == "flight":
+        return flight_scenario()
+    raise ParameterError(f"unknown system {system!r}; known: stand, flight")
 
 
 def parse_assignments(items: Iterable[str]) -> dict[str, str]:

@@ -178,6 +178,11 @@ class CoreSlave(Fmi2Slave):
         # fast paths of get_real/set_real (only for contiguous runs of Reals)
         self._in_list = list(self._in_vrs) if (
             self._in_slice is not None and real.issuperset(self._in_vrs)) else None
+        # a master that connects only the first inputs (the stand's controller reads no
+        # commands) sets that prefix every step: give each prefix the same fast path
+        self._in_prefixes = {} if self._in_list is None else {
+            n: (self._in_list[:n], slice(self._in_vrs[0], self._in_vrs[0] + n))
+            for n in range(1, len(self._in_list))}
         self._out_list = list(self._out_vrs) if (
             self._out_slice is not None and real.issuperset(self._out_vrs)) else None
         self._t_start = 0.0
@@ -271,9 +276,14 @@ class CoreSlave(Fmi2Slave):
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
         try:
-            if not self._initializing and vrs == self._in_list:  # every input, in order
-                self._values[self._in_slice] = values
-                return
+            if not self._initializing:
+                if vrs == self._in_list:  # every input, in order
+                    self._values[self._in_slice] = values
+                    return
+                prefix = self._in_prefixes.get(len(vrs))
+                if prefix is not None and vrs == prefix[0]:  # the first inputs, in order
+                    self._values[prefix[1]] = values
+                    return
             self._check_kind("Real", vrs)
             self._set_many(vrs, values)
         except BaseException:

@@ -263,6 +263,8 @@ class WindParams:
 
 
 LIGHT_W20 = 15.0 * 0.514444
+MODERATE_W20 = 30.0 * 0.514444
+"""W20 of moderate turbulence, 30 kt (MIL-F-8785C / MIL-HDBK-1797 low altitude), m/s."""
 """W20 of "light" turbulence, MIL-F-8785C: 15 kt in m/s."""
 
 
