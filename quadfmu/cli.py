@@ -12,6 +12,7 @@ from quadfmu.models.errors import QuadFmuError, SimulationError
 from quadfmu.results import Result
 
 DEFAULT_SSP = Path("ssp") / "quadrotor.ssp"
+DEFAULT_FLIGHT_SSP = Path("ssp") / "quadrotor_flight.ssp"
 
 
 class ProgressBar:
@@ -46,6 +47,9 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
                    help=f"system description (default: {DEFAULT_SSP}; not used by --engine direct)")
     p.add_argument("--engine", choices=("fmpy", "direct"), default="fmpy",
                    help="fmpy: the FMUs through the FMPy master; direct: the core models, no FMI")
+    p.add_argument("--system", choices=("stand", "flight"), default=None,
+                   help="the system without an SSP: stand (default; ssp/quadrotor.ssp) or flight "
+                        "(ssp/quadrotor_flight.ssp); picks the direct engine's scenario")
     p.add_argument("--stop-time", type=float, default=None, help="end of the run, s (default 10)")
     p.add_argument("--step", type=float, default=None, help="communication step, s (default 0.001)")
     p.add_argument("--param", action="append", default=[], metavar="COMP.NAME=VALUE",
@@ -64,10 +68,14 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from quadfmu.models.scenario import STEP, STOP_TIME, Scenario, parse_assignments
+    from quadfmu.models.scenario import FLIGHT_STOP_TIME, STEP, STOP_TIME, parse_assignments, scenario_for
 
     overrides = parse_assignments(args.param)
-    stop = args.stop_time if args.stop_time is not None else STOP_TIME
+    system = args.system
+    if system is None:  # an SSP named after the flight system picks its scenario too
+        system = "flight" if args.ssp is not None and Path(args.ssp).stem == "quadrotor_flight" else "stand"
+    stop = args.stop_time if args.stop_time is not None else (
+        FLIGHT_STOP_TIME if system == "flight" else STOP_TIME)
     step = args.step if args.step is not None else STEP
     progress = None if args.quiet else ProgressBar("simulating")
     record = [n.strip() for n in args.record.split(",") if n.strip()] if args.record else None
@@ -80,14 +88,15 @@ def _simulate(args: argparse.Namespace) -> int:
 
             if args.plant:
                 raise QuadFmuError("--plant needs the fmpy engine (the direct engine runs no FMU)")
-            scenario = Scenario().with_overrides(overrides)
+            scenario = scenario_for(system).with_overrides(overrides)
             result = simulate_direct(scenario, stop_time=stop, step=step,
                                      record_every=args.decimate, progress=progress,
                                      algorithm=args.algorithm)
         else:
             from quadfmu.fmi.master import simulate_system
 
-            ssp = args.ssp if args.ssp is not None else DEFAULT_SSP
+            ssp = args.ssp if args.ssp is not None else (
+                DEFAULT_FLIGHT_SSP if system == "flight" else DEFAULT_SSP)
             result = simulate_system(ssp, stop_time=args.stop_time, step=args.step,
                                      parameters=overrides, plant_fmu=args.plant,
                                      algorithm=args.algorithm, record=record,
@@ -106,8 +115,13 @@ def _simulate(args: argparse.Namespace) -> int:
         if args.plot and failure is None:
             from quadfmu.studies.plotting import plot_run
 
-            scenario = Scenario().with_overrides(overrides)
-            plot_run(result, args.plot, scenario=scenario)
+            scenario = scenario_for(system).with_overrides(overrides)
+            if system == "flight":
+                from quadfmu.studies.report.flight import plot_flight
+
+                plot_flight(result, args.plot)
+            else:
+                plot_run(result, args.plot, scenario=scenario)
             if not args.quiet:
                 print(f"wrote {args.plot}")
     if failure is not None:

@@ -15,14 +15,15 @@ import tempfile
 import uuid
 import zipfile
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from quadfmu.fmi.packaging import (
+    ALL_FMUS,
     COMPONENT_DIR,
     FLAGS,
-    FMUS,
     ROOT,
+    SYSTEMS,
     BuildError,
     fix_model_description,
     load_component,
@@ -41,7 +42,11 @@ class BuildResult:
     fmus: dict[str, Path]
     """Component name -> built FMU."""
     ssp: Path
+    """The stand's SSP."""
     container: Path | None
+    """The stand's container FMU."""
+    systems: dict[str, tuple[Path, Path | None]] = field(default_factory=dict)
+    """System name -> (its SSP, its container FMU or None)."""
 
 
 def shipped_files() -> list[Path]:
@@ -66,9 +71,9 @@ def build_fmu(component: str, out_dir: Path, stop_time: float = STOP_TIME,
     """Build and finish one FMU (``component`` is plant, controller or wind)."""
     from pythonfmu import FmuBuilder
 
-    if component not in FMUS:
-        raise BuildError(f"unknown component {component!r}; known: {', '.join(FMUS)}")
-    model = FMUS[component]
+    if component not in ALL_FMUS:
+        raise BuildError(f"unknown component {component!r}; known: {', '.join(ALL_FMUS)}")
+    model = ALL_FMUS[component]
     table = load_component(model).VARIABLES
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -104,17 +109,22 @@ def finish_fmu(raw: Path, target: Path, table: Iterable, stop_time: float, step:
 
 def build_all(fmu_dir: Path = ROOT / "fmus", ssp_dir: Path = ROOT / "ssp",
               container: bool = True, log=print) -> BuildResult:
-    """Build the three FMUs, the SSP and (optionally) the container FMU."""
+    """Build the component FMUs, then each system's SSP and (optionally) container FMU."""
     fmus = {}
-    for comp in FMUS:
+    for comp in ALL_FMUS:
         fmus[comp] = build_fmu(comp, Path(fmu_dir))
         log(f"built {fmus[comp]}")
-    ssp = write_ssp(fmus, Path(ssp_dir) / "quadrotor.ssp", source_dir=Path(ssp_dir) / "quadrotor")
-    log(f"wrote {ssp}")
-    box = None
-    if container:
-        from quadfmu.fmi.container import build_container
+    systems: dict[str, tuple[Path, Path | None]] = {}
+    for sysdef in SYSTEMS.values():
+        ssp = write_ssp(fmus, Path(ssp_dir) / f"{sysdef.ssp}.ssp",
+                        source_dir=Path(ssp_dir) / sysdef.ssp, sysdef=sysdef)
+        log(f"wrote {ssp}")
+        box = None
+        if container:
+            from quadfmu.fmi.container import build_container
 
-        box = build_container(fmus, Path(fmu_dir) / "QuadrotorSystem.fmu")
-        log(f"built {box}")
-    return BuildResult(fmus=fmus, ssp=ssp, container=box)
+            box = build_container(fmus, Path(fmu_dir) / f"{sysdef.container}.fmu", sysdef=sysdef)
+            log(f"built {box}")
+        systems[sysdef.name] = (ssp, box)
+    stand_ssp, stand_box = systems["stand"]
+    return BuildResult(fmus=fmus, ssp=stand_ssp, container=stand_box, systems=systems)

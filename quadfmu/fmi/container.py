@@ -25,14 +25,14 @@ import zipfile
 from pathlib import Path
 
 from quadfmu.fmi.packaging import (
-    CONNECTIONS,
-    FMUS,
+    SYSTEMS,
     BuildError,
+    SystemDef,
     fix_model_description,
     load_component,
     write_zip,
 )
-from quadfmu.models.scenario import STEP, STOP_TIME
+from quadfmu.models.scenario import STEP
 from quadfmu.models.slave import Var
 
 _FMI3_TYPE = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
@@ -64,10 +64,42 @@ EXPOSED_PARAMETERS = (
 )
 """Parameters of the components that the container exposes as its own, named comp.variable."""
 
+FLIGHT_EXPOSED_OUTPUTS = (
+    ("plant", "x", "m", "Position, north"),
+    ("plant", "y", "m", "Position, east"),
+    ("plant", "z", "m", "Position, down"),
+    ("plant", "phi", "rad", "Roll angle"),
+    ("plant", "theta", "rad", "Pitch angle"),
+    ("plant", "psi", "rad", "Yaw angle"),
+    ("position", "x_ref", "m", "Reference position, north"),
+    ("position", "y_ref", "m", "Reference position, east"),
+    ("position", "z_ref", "m", "Reference position, down"),
+    ("position", "phi_cmd", "rad", "Roll reference"),
+    ("position", "theta_cmd", "rad", "Pitch reference"),
+    ("position", "thrust_cmd", "N", "Commanded total thrust"),
+    ("controller", "Omega1", "rad/s", "Rotor 1 (front) speed command"),
+    ("controller", "Omega2", "rad/s", "Rotor 2 (left) speed command"),
+    ("controller", "Omega3", "rad/s", "Rotor 3 (rear) speed command"),
+    ("controller", "Omega4", "rad/s", "Rotor 4 (right) speed command"),
+    ("wind", "wind_x", "m/s", "Wind velocity, north"),
+    ("wind", "wind_y", "m/s", "Wind velocity, east"),
+    ("wind", "wind_z", "m/s", "Wind velocity, down"),
+)
+"""The flight container's outputs."""
 
-def build_container(fmus: dict[str, Path], target: Path, stop_time: float = STOP_TIME,
-                    step: float = STEP) -> Path:
-    """Write the container FMU of the closed loop from the three built FMUs."""
+
+def build_container(fmus: dict[str, Path], target: Path, stop_time: float | None = None,
+                    step: float = STEP, sysdef: SystemDef = SYSTEMS["stand"]) -> Path:
+    """Write the container FMU of a system (default: the stand) from its built FMUs.
+
+    The system's own parameter settings (the flight plant off the stand, ...) become
+    parameters of the container with those start values, as the exposed ones are."""
+    stop_time = sysdef.stop_time if stop_time is None else stop_time
+    flight = sysdef.name != "stand"
+    exposed_outputs = FLIGHT_EXPOSED_OUTPUTS if flight else EXPOSED_OUTPUTS
+    exposed_parameters = EXPOSED_PARAMETERS + tuple(
+        (key.partition(".")[0], key.partition(".")[2], None, "System setting")
+        for key in sysdef.parameters)
     import attrs
     from fmpy import read_model_description
     from fmpy.container_fmu.cli import create_container_fmu
@@ -76,8 +108,9 @@ def build_container(fmus: dict[str, Path], target: Path, stop_time: float = STOP
 
     components, variables = {}, {}
     starts = {}
-    digest = hashlib.sha256(repr((EXPOSED_OUTPUTS, EXPOSED_PARAMETERS, stop_time, step)).encode())
-    for comp, model in FMUS.items():
+    digest = hashlib.sha256(repr((exposed_outputs, exposed_parameters, sysdef.parameters,
+                                  stop_time, step)).encode())
+    for comp, model in sysdef.components.items():
         path = Path(fmus[comp])
         if not path.is_file():
             raise BuildError(f"container: FMU of {comp} not found at {path}")
@@ -95,16 +128,21 @@ def build_container(fmus: dict[str, Path], target: Path, stop_time: float = STOP
     table = [Var("time", "independent", "continuous", None, "s", "Simulation time")]
     container_vars = [time_var]
     mappings = {}
-    for comp, name, unit, desc in EXPOSED_PARAMETERS:
+    for comp, name, unit, desc in exposed_parameters:
         src = variables[comp][name]
-        start = starts[comp][name]
+        start = sysdef.parameters.get(f"{comp}.{name}", starts[comp][name])
+        start = type(starts[comp][name])(start)
+        if unit is None:
+            row = next(r for r in load_component(sysdef.components[comp]).VARIABLES if r.name == name)
+            unit, desc = row.unit, f"{row.description} (system setting)"
+        text = str(start).lower() if isinstance(start, bool) else str(start)
         mv = ModelVariable(type=src.type, variability="tunable", causality="parameter",
-                           initial="exact", name=f"{comp}.{name}", start=str(start),
+                           initial="exact", name=f"{comp}.{name}", start=text,
                            description=desc)
         container_vars.append(mv)
         table.append(Var(mv.name, "parameter", "tunable", start, unit, desc))
         mappings[mv] = [(components[comp], src)]
-    for comp, name, unit, desc in EXPOSED_OUTPUTS:
+    for comp, name, unit, desc in exposed_outputs:
         mv = ModelVariable(type="Real", variability="continuous", causality="output",
                            initial="calculated", name=f"{comp}.{name}", description=desc)
         container_vars.append(mv)
@@ -112,12 +150,13 @@ def build_container(fmus: dict[str, Path], target: Path, stop_time: float = STOP
         mappings[mv] = [(components[comp], variables[comp][name])]
     connections = [Connection(components[a], [retyped(variables[a][ac])],
                               components[b], [retyped(variables[b][bc])])
-                   for a, ac, b, bc in CONNECTIONS]
+                   for a, ac, b, bc in sysdef.connections]
     # the runtime checks this token against its configuration: derive it from the content
     token = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, digest.hexdigest())) + "}"
     md = ModelDescription(
-        fmiVersion="2.0", modelName="QuadrotorSystem",
-        description="Closed loop of QuadrotorPlant, RobustIDC and Wind (FMPy container)",
+        fmiVersion="2.0", modelName=sysdef.container,
+        description=(f"{sysdef.description} (FMPy container)" if flight else
+                     "Closed loop of QuadrotorPlant, RobustIDC and Wind (FMPy container)"),
         instantiationToken=token,
         defaultExperiment=DefaultExperiment(startTime="0", stopTime=repr(float(stop_time)),
                                             stepSize=repr(float(step))),

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from quadfmu.fmi.packaging import FMUS, load_component
+from quadfmu.fmi.packaging import ALL_FMUS, load_component
 
 INTERFACE_NOTES = """\
 ## Part 2: this project's FMUs
@@ -39,7 +39,7 @@ def interface_markdown(contract_text: str) -> str:
            "`quadfmu simulate --plant` and `quadfmu validate` refuse an FMU that lacks a required "
            "variable, or has it with the wrong causality, type or unit, naming every mismatch.", "",
            "## Part 1: the contract", body.strip().replace("\n## ", "\n### "), "", INTERFACE_NOTES]
-    for comp, model in FMUS.items():
+    for comp, model in ALL_FMUS.items():
         out.append(f"\n#### {model}.fmu (component `{comp}`)\n")
         out.append("| name | causality | variability | type | start | unit | description |")
         out.append("|---|---|---|---|---|---|---|")

@@ -34,14 +34,15 @@ from quadfmu.fmi.ssp import ComponentSpec, SspError, read_system
 from quadfmu.models.errors import ParameterError, SimulationError
 from quadfmu.results import Result
 
-GS_ORDER = ("wind", "controller", "plant")
-"""Default Gauss-Seidel order of the quadrotor system (components not named here follow)."""
+GS_ORDER = ("wind", "position", "controller", "plant")
+"""Default Gauss-Seidel order of the quadrotor systems (the flight system's outer loop
+``position`` samples before the controller; components not named here follow)."""
 
 
 def _order(names: list[str], connections: list[tuple[str, str, str, str]]) -> list[str]:
     """Gauss-Seidel order: GS_ORDER where it applies; then sources first, SSD order after."""
-    if set(GS_ORDER) <= set(names):
-        return list(GS_ORDER) + [n for n in names if n not in GS_ORDER]
+    if {"wind", "controller", "plant"} <= set(names):
+        return [n for n in GS_ORDER if n in names] + [n for n in names if n not in GS_ORDER]
     fed = {b for _, _, b, _ in connections}
     return [n for n in names if n not in fed] + [n for n in names if n in fed]
 

@@ -21,9 +21,14 @@ import zipfile
 from pathlib import Path
 from types import ModuleType
 
+from dataclasses import dataclass, field
+from typing import Any
+
 from lxml import etree
 
+from quadfmu.models import position
 from quadfmu.models.errors import QuadFmuError
+from quadfmu.models.scenario import FLIGHT_OVERRIDES, FLIGHT_STOP_TIME, STOP_TIME
 
 ROOT = Path(__file__).resolve().parents[2]
 COMPONENT_DIR = ROOT / "components"
@@ -48,6 +53,54 @@ CONNECTIONS = (
                                                       "theta_dot", "psi_dot"))
 )
 """The closed loop of docs/interface.md: (start element, connector, end element, connector)."""
+
+FLIGHT_CONNECTIONS = (
+    CONNECTIONS
+    + tuple(("position", n, "controller", n) for n in position.COMMAND_NAMES)
+    + tuple(("plant", n, "position", n) for n in position.INPUT_NAMES)
+)
+"""Free flight: the stand's loop, and the outer loop plant -> position -> controller."""
+
+ALL_FMUS = {**FMUS, "position": "PositionController"}
+"""Every component FMU the build makes."""
+
+
+@dataclass(frozen=True)
+class SystemDef:
+    """One system the build writes: its SSP, its container FMU and its parameter sets."""
+
+    name: str
+    """``stand`` or ``flight``: the name ``--system`` takes."""
+    ssp: str
+    """File stem of ``ssp/<ssp>.ssp`` (and of its text folder ``ssp/<ssp>/``)."""
+    container: str
+    """Model name of the container FMU ``fmus/<container>.fmu``."""
+    title: str
+    """Name of the SSD system."""
+    description: str
+    components: dict[str, str]
+    """Component name -> FMU model name, in the SSD's (and the result columns') order."""
+    connections: tuple[tuple[str, str, str, str], ...]
+    stop_time: float
+    parameters: dict[str, Any] = field(default_factory=dict)
+    """``comp.name`` -> value written into the .ssv sets over the tables' defaults."""
+
+
+SYSTEMS = {
+    "stand": SystemDef("stand", "quadrotor", "QuadrotorSystem", "QuadrotorAttitudeControl",
+                       "Robust IDC attitude loop: wind -> plant <-> controller", dict(FMUS),
+                       CONNECTIONS, STOP_TIME),
+    "flight": SystemDef("flight", "quadrotor_flight", "QuadrotorFlight", "QuadrotorFreeFlight",
+                        "Free flight: position loop -> robust IDC -> plant (off the stand), wind",
+                        dict(ALL_FMUS), FLIGHT_CONNECTIONS, FLIGHT_STOP_TIME, dict(FLIGHT_OVERRIDES)),
+}
+"""The systems of the project, by name."""
+
+
+def system_def(name: str) -> SystemDef:
+    if name not in SYSTEMS:
+        raise BuildError(f"unknown system {name!r}; known: {', '.join(SYSTEMS)}")
+    return SYSTEMS[name]
 
 UNIT_BASE = {
     "s": {"s": 1}, "m": {"m": 1}, "kg": {"kg": 1}, "rad": {"rad": 1}, "Hz": {"s": -1},

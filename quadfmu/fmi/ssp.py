@@ -18,9 +18,9 @@ from pathlib import Path
 
 from lxml import etree
 
-from quadfmu.fmi.packaging import CONNECTIONS, FMUS, UNIT_BASE, BuildError, load_component, write_zip
+from quadfmu.fmi.packaging import SYSTEMS, UNIT_BASE, BuildError, SystemDef, load_component, write_zip
 from quadfmu.models.errors import QuadFmuError
-from quadfmu.models.scenario import STEP, STOP_TIME
+from quadfmu.models.scenario import STEP
 
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -42,8 +42,16 @@ def _ssv_value(value: object) -> tuple[str, dict[str, str]]:
     return "Real", {"value": repr(float(value))}  # type: ignore[arg-type]
 
 
-def parameter_set_xml(component: str, table: Iterable) -> bytes:
-    """The ``.ssv`` parameter set of one component: every parameter at its start value."""
+def parameter_set_xml(component: str, table: Iterable, values: dict | None = None) -> bytes:
+    """The ``.ssv`` parameter set of one component: every parameter at its start value, or
+    at ``values[name]`` where given (the system's own settings)."""
+    values = dict(values or {})
+    rows = {row.name: row for row in table if row.causality == "parameter"}
+    unknown = sorted(set(values) - set(rows))
+    if unknown:
+        raise BuildError(f"{component}: the system sets {unknown}, which are not parameters")
+    for name, value in values.items():  # a system's setting takes the type of the table's row
+        values[name] = type(rows[name].start)(value)
     nsmap = {"ssv": SSV_NS, "ssc": SSC_NS}
     root = etree.Element(_q(SSV_NS, "ParameterSet"), nsmap=nsmap, version="1.0",
                          name=f"{component}-defaults")
@@ -52,25 +60,25 @@ def parameter_set_xml(component: str, table: Iterable) -> bytes:
         if row.causality != "parameter":
             continue
         p = etree.SubElement(params, _q(SSV_NS, "Parameter"), name=row.name)
-        kind, attrs = _ssv_value(row.start)
+        kind, attrs = _ssv_value(values.get(row.name, row.start))
         if kind == "Real" and row.unit:
             attrs["unit"] = row.unit
         etree.SubElement(p, _q(SSV_NS, kind), attrs)
     return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
 
 
-def system_structure_xml(tables: dict[str, list], stop_time: float = STOP_TIME,
-                         step: float = STEP) -> bytes:
-    """``SystemStructure.ssd`` of the closed loop."""
+def system_structure_xml(tables: dict[str, list], stop_time: float | None = None,
+                         step: float = STEP, sysdef: SystemDef = SYSTEMS["stand"]) -> bytes:
+    """``SystemStructure.ssd`` of a system (default: the stand)."""
+    stop_time = sysdef.stop_time if stop_time is None else stop_time
     nsmap = {"ssd": SSD_NS, "ssc": SSC_NS, "ssv": SSV_NS, "osp": OSP_NS}
     root = etree.Element(_q(SSD_NS, "SystemStructureDescription"), nsmap=nsmap, version="1.0",
-                         name="QuadrotorAttitudeControl",
-                         generationTool="quadfmu build_fmus.py")
-    system = etree.SubElement(root, _q(SSD_NS, "System"), name="QuadrotorAttitudeControl",
-                              description="Robust IDC attitude loop: wind -> plant <-> controller")
+                         name=sysdef.title, generationTool="quadfmu build_fmus.py")
+    system = etree.SubElement(root, _q(SSD_NS, "System"), name=sysdef.title,
+                              description=sysdef.description)
     elements = etree.SubElement(system, _q(SSD_NS, "Elements"))
     units_used: set[str] = set()
-    for comp, model in FMUS.items():
+    for comp, model in sysdef.components.items():
         el = etree.SubElement(elements, _q(SSD_NS, "Component"), name=comp,
                               type="application/x-fmu-sharedlibrary",
                               source=f"resources/{model}.fmu")
@@ -85,7 +93,7 @@ def system_structure_xml(tables: dict[str, list], stop_time: float = STOP_TIME,
         bindings = etree.SubElement(el, _q(SSD_NS, "ParameterBindings"))
         etree.SubElement(bindings, _q(SSD_NS, "ParameterBinding"), source=f"resources/{comp}.ssv")
     connections = etree.SubElement(system, _q(SSD_NS, "Connections"))
-    for a, ac, b, bc in CONNECTIONS:
+    for a, ac, b, bc in sysdef.connections:
         etree.SubElement(connections, _q(SSD_NS, "Connection"), startElement=a,
                          startConnector=ac, endElement=b, endConnector=bc)
     units = etree.SubElement(root, _q(SSD_NS, "Units"))
@@ -102,15 +110,19 @@ def system_structure_xml(tables: dict[str, list], stop_time: float = STOP_TIME,
     return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
 
 
-def write_ssp(fmus: dict[str, Path], ssp_path: Path, stop_time: float = STOP_TIME,
-              step: float = STEP, source_dir: Path | None = None) -> Path:
-    """Write the ``.ssp`` archive; with ``source_dir``, also its text files there (for review)."""
-    tables = {comp: list(load_component(model).VARIABLES) for comp, model in FMUS.items()}
-    ssd = system_structure_xml(tables, stop_time, step)
+def write_ssp(fmus: dict[str, Path], ssp_path: Path, stop_time: float | None = None,
+              step: float = STEP, source_dir: Path | None = None,
+              sysdef: SystemDef = SYSTEMS["stand"]) -> Path:
+    """Write the ``.ssp`` archive of a system (default: the stand); with ``source_dir``, also
+    its text files there (for review)."""
+    tables = {comp: list(load_component(model).VARIABLES) for comp, model in sysdef.components.items()}
+    ssd = system_structure_xml(tables, stop_time, step, sysdef)
     entries = {"SystemStructure.ssd": ssd}
-    for comp, model in FMUS.items():
+    for comp, model in sysdef.components.items():
         entries[f"resources/{model}.fmu"] = Path(fmus[comp]).read_bytes()
-        entries[f"resources/{comp}.ssv"] = parameter_set_xml(comp, tables[comp])
+        own = {key.partition(".")[2]: value for key, value in sysdef.parameters.items()
+               if key.partition(".")[0] == comp}
+        entries[f"resources/{comp}.ssv"] = parameter_set_xml(comp, tables[comp], own)
     ssp_path = Path(ssp_path)
     ssp_path.parent.mkdir(parents=True, exist_ok=True)
     write_zip(ssp_path, entries)
