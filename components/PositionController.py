@@ -94,8 +94,13 @@ _INPUTS = {
 }
 assert tuple(_INPUTS) == position.INPUT_NAMES
 
+# The inputs start at the default start point: an importer that does not propagate the plant's
+# outputs during initialization (FMPy's container does not) then starts the mission in hover,
+# instead of commanding full thrust to climb from z = 0 in its first step.
+_INPUT_STARTS = {"x": _P.x_start, "y": _P.y_start, "z": _P.z_start}
+
 VARIABLES = (
-    tuple(Var(n, "input", "continuous", 0.0, u, d) for n, (u, d) in _INPUTS.items())
+    tuple(Var(n, "input", "continuous", _INPUT_STARTS.get(n, 0.0), u, d) for n, (u, d) in _INPUTS.items())
     + tuple(Var(n, "output", "discrete", None, u, d) for n, (u, d) in _OUTPUTS.items())
     + parameter_rows(_P, _PARAMETERS)
 )

@@ -18,10 +18,9 @@ import importlib.util
 import io
 import sys
 import zipfile
+from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
-
-from dataclasses import dataclass, field
 from typing import Any
 
 from lxml import etree

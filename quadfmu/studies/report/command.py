@@ -17,6 +17,7 @@ from quadfmu.models.errors import QuadFmuError
 from quadfmu.models.scenario import STEP, STOP_TIME
 from quadfmu.studies.report.claims import section_claims, section_reproduction
 from quadfmu.studies.report.doc import Doc
+from quadfmu.studies.report.flight import flight_specs, section_flight
 from quadfmu.studies.report.plan import (
     CHATTER_FACTOR,
     PARASITIC_LIMIT,
@@ -126,6 +127,7 @@ def build_report(ctx: Context, cross: Mapping[str, Any], total: float) -> None:
     section_sweeps(ctx)
     section_multi_axis(ctx)
     section_uncertainty(ctx)
+    section_flight(ctx)
     section_claims(ctx)
     section_reproduction(ctx, cross, total)
 
@@ -145,7 +147,7 @@ def run(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     plan = make_plan(args.quick)
     out = Path(args.output_dir)
-    specs = all_specs(plan)
+    specs = all_specs(plan) + flight_specs(plan.quick)
     print(f"quadfmu report: {'quick' if plan.quick else 'full'} plan, {len(specs)} experiments "
           f"into {out}", flush=True)
     with system(args.ssp, lambda text: print(text, flush=True)) as ssp:

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from quadfmu.models.errors import QuadFmuError, SimulationError
-from quadfmu.models.scenario import STEP, Scenario
+from quadfmu.models.scenario import STEP, Scenario, scenario_for
 
 GS, JACOBI = "gauss-seidel", "jacobi"
 RECORD = (("plant.phi", "plant.theta", "plant.psi")
@@ -46,25 +46,49 @@ class RunSpec:
     algorithm: str = GS
     keep: bool = False
     """Keep the recorded signals (for figures)."""
+    system: str = "stand"
+    """The system the run flies: ``stand`` (``ssp/quadrotor.ssp``) or ``flight``
+    (``ssp/quadrotor_flight.ssp``); the overrides apply over that system's settings."""
 
     def params(self) -> dict[str, str]:
         return dict(self.overrides)
 
     def scenario(self) -> Scenario:
-        return Scenario().with_overrides(self.params())
+        return scenario_for(self.system).with_overrides(self.params())
 
     def config(self) -> tuple[Any, ...]:
-        """What makes two runs the same run: changed parameters, step and algorithm."""
-        default = Scenario().parameters()
+        """What makes two runs the same run: system, changed parameters, step and algorithm."""
+        default = scenario_for(self.system).parameters()
         changed = tuple(sorted((k, v) for k, v in self.scenario().parameters().items()
                                if v != default[k]))
-        return changed, self.step, self.algorithm
+        return changed, self.step, self.algorithm, self.system
 
 
 def spec(key: str, label: str, overrides: Mapping[str, object] | None = None,
-         step: float = STEP, algorithm: str = GS, keep: bool = False) -> RunSpec:
+         step: float = STEP, algorithm: str = GS, keep: bool = False,
+         system: str = "stand") -> RunSpec:
     items = tuple((k, _text(v)) for k, v in (overrides or {}).items())
-    return RunSpec(key, label, items, step, algorithm, keep)
+    return RunSpec(key, label, items, step, algorithm, keep, system)
+
+
+SYSTEM_SSP = {"stand": "quadrotor.ssp", "flight": "quadrotor_flight.ssp"}
+"""File name of each system's SSP; the build writes them side by side."""
+
+
+def ssp_for(ssp: Path | Mapping[str, Path], system: str) -> Path:
+    """The SSP of ``system``: from a mapping {system: path}, or beside the stand's SSP."""
+    if isinstance(ssp, Mapping):
+        if system not in ssp:
+            raise QuadFmuError(f"no SSP given for the {system} system")
+        return Path(ssp[system])
+    ssp = Path(ssp)
+    if system == "stand":
+        return ssp
+    path = ssp.with_name(SYSTEM_SSP[system])
+    if not path.is_file():
+        raise QuadFmuError(f"the {system} system's SSP {path} does not exist beside {ssp} "
+                           "(python build_fmus.py writes both)")
+    return path
 
 
 @dataclass
@@ -83,7 +107,7 @@ class RunRecord:
         return self.metrics[name]
 
     def to_json(self) -> dict[str, Any]:
-        return {"label": self.spec.label, "parameters": self.spec.params(),
+        return {"label": self.spec.label, "system": self.spec.system, "parameters": self.spec.params(),
                 "step": self.spec.step, "algorithm": self.spec.algorithm,
                 "engine": self.engine, "wall_time": self.wall, "error": self.error,
                 "fmu_messages": self.messages, "metrics": dict(self.metrics)}
@@ -97,28 +121,34 @@ def _nan_metrics() -> dict[str, Any]:
 
 
 def _metrics(result: Any, scenario: Scenario, failed: bool) -> dict[str, Any]:
+    from quadfmu.studies.flight import FlightMetrics, flight_metrics
     from quadfmu.studies.metrics import compute_metrics
 
+    flight = scenario.system == "flight"
     if result is None or len(result) < 2:
+        if flight:
+            names = [f for f in FlightMetrics.__dataclass_fields__ if f != "diverged"]
+            return {**{n: math.nan for n in names}, "diverged": True}
         return _nan_metrics()
-    metrics = compute_metrics(result, scenario).as_dict()
+    metrics = (flight_metrics(result) if flight else compute_metrics(result, scenario)).as_dict()
     if failed:
         metrics["diverged"] = True
     return metrics
 
 
-def simulate(ssp: Path, run: RunSpec, keep: bool) -> RunRecord:
-    """One run through the FMUs and the FMPy master."""
+def simulate(ssp: Path | Mapping[str, Path], run: RunSpec, keep: bool) -> RunRecord:
+    """One run through the FMUs and the FMPy master (``ssp``: see :func:`ssp_for`)."""
     from quadfmu.fmi.master import simulate_system
     from quadfmu.results import Result
+    from quadfmu.studies.flight import FLIGHT_RECORD
 
     messages: list[Any] = []
     error = None
     started = time.perf_counter()
+    record = FLIGHT_RECORD if run.system == "flight" else (RECORD_KEPT if keep else RECORD)
     try:
-        result = simulate_system(ssp, step=run.step, algorithm=run.algorithm,
-                                 parameters=run.params(), record=RECORD_KEPT if keep else RECORD,
-                                 logger=messages.append)
+        result = simulate_system(ssp_for(ssp, run.system), step=run.step, algorithm=run.algorithm,
+                                 parameters=run.params(), record=record, logger=messages.append)
     except SimulationError as err:
         result = err.result if isinstance(err.result, Result) else None
         error = str(err).splitlines()[0]
@@ -143,7 +173,7 @@ class Executor(Protocol):
 class SerialExecutor:
     """Runs the specs one after another in this process (the reference; good for debugging)."""
 
-    def __init__(self, ssp: Path) -> None:
+    def __init__(self, ssp: Path | Mapping[str, Path]) -> None:
         self.ssp = ssp
 
     def run(self, specs: Sequence[RunSpec]) -> Iterator[tuple[int, RunRecord]]:
