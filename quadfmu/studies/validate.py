@@ -117,6 +117,10 @@ class Case:
     """Settings the case depends on (on top of our plant's parameters)."""
     inputs: Inputs | None = None
     """Inputs at each communication point t_k, held over the step; None: closed loop."""
+    system: str = "stand"
+    """The system of a closed-loop case: ``stand`` or ``flight`` (the flight SSP beside the stand's)."""
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+    """``comp.name`` settings of a closed-loop case over its system's .ssv sets."""
 
     @property
     def closed_loop(self) -> bool:
@@ -246,6 +250,11 @@ def cases() -> list[Case]:
              {**free, "Kdx": 0.5, "Kdy": 0.5, "Kdz": 0.5},
              _inputs((h,) * 4, 0.5, wind=(3.0, -2.0, 1.0))),
         Case("closed_loop", "the default scenario (10 s) with our controller and wind", 10.0),
+        Case("flight_hold", "free flight: position hold at 1 m altitude in moderate turbulence, "
+             "our position loop, controller and wind (10 s)", 10.0, {"on_stand": False, "z0": -1.0},
+             system="flight", overrides={"position.mission": 0}),
+        Case("flight_square", "free flight: the default mission's 2 m square (18 s)", 18.0,
+             {"on_stand": False, "z0": -1.0}, system="flight"),
     ]
 
 
@@ -272,7 +281,10 @@ def run_case(case: Case, fmu: str | Path, ssp: str | Path | None,
         if case.inputs is None:
             if ssp is None:
                 return Run(error="no system description (--ssp) for the closed loop")
-            result = simulate_system(ssp, stop_time=case.stop_time, step=STEP, plant_fmu=fmu,
+            from quadfmu.studies.report.runs import ssp_for
+
+            result = simulate_system(ssp_for(Path(ssp), case.system), stop_time=case.stop_time,
+                                     step=STEP, plant_fmu=fmu, parameters=dict(case.overrides),
                                      record=[f"plant.{s}" for s in SIGNALS],
                                      logger=messages.append)
         else:

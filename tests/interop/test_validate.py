@@ -67,9 +67,11 @@ def relative_errors(data: dict[str, Any], name: str) -> list[float]:
 def test_the_independent_correct_plant_passes_every_case(reports):
     data = reports["correct"]
     assert data["passed"] and not data["refused"] and data["failures"] == []
-    assert [c["status"] for c in data["cases"]] == ["pass"] * len(val.cases())
+    # the free-flight cases start in hover at 1 m: a plant without z0 cannot, and skips them
+    expected = ["skipped" if "z0" in c.parameters else "pass" for c in val.cases()]
+    assert [c["status"] for c in data["cases"]] == expected
     assert [c["name"] for c in data["cases"]] == [c.name for c in val.cases()]
-    assert all(len(c["signals"]) == len(val.SIGNALS) for c in data["cases"])
+    assert all(len(c["signals"]) == len(val.SIGNALS) for c in data["cases"] if c["status"] == "pass")
     assert data["contract"]["ok"] and data["contract"]["missing_parameters"] == EULER_LACKS
     folder = data["_dir"]
     assert (folder / "report.md").is_file() and not list(folder.glob("*.png"))
@@ -85,6 +87,8 @@ def test_the_tolerances_are_honest_about_the_integration_error(built, reports, r
     correct = {c["name"]: {s["signal"]: s["max_error"] for s in c["signals"]}
                for c in reports["correct"]["cases"]}
     for c in val.cases():
+        if c.system != "stand":  # the correct EulerPlant skips the flight cases (no z0)
+            continue
         if c.closed_loop:
             half = simulate_system(built.ssp, stop_time=c.stop_time, parameters={"plant.max_step": "0.0005"},
                                    record=[f"plant.{s}" for s in val.SIGNALS], logger=lambda m: None)

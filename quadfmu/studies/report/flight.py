@@ -158,8 +158,7 @@ def fig_flight_errors(records: dict[str, RunRecord], figdir: Path) -> str:
             if rec is None or rec.signals is None:
                 continue
             s = rec.signals
-            err = np.sqrt((s["position.x_ref"] - s["plant.x"]) ** 2 + (s["position.y_ref"] - s["plant.y"]) ** 2
-                          + (s["position.z_ref"] - s["plant.z"]) ** 2)
+            err = np.sqrt(sum((s[f"position.{a}_ref"] - s[f"plant.{a}"]) ** 2 for a in "xyz"))
             ax.plot(s["time"], 100 * err, style, lw=0.9, label=label)
         ax.set_ylabel("|e| (cm)")
         ax.set_title(CASES[name][0], fontsize=9)
