@@ -20,7 +20,7 @@ from fmpy import extract, read_model_description, simulate_fmu
 from quadfmu.fmi import instance
 from quadfmu.fmi.loader import REAL_BINARY, compile_loader, native_loader
 from quadfmu.fmi.master import simulate_open_loop
-from quadfmu.fmi.packaging import FMUS
+from quadfmu.fmi.packaging import ALL_FMUS
 
 ROOT = Path(__file__).resolve().parents[2]
 FMI2_FUNCTIONS = {
@@ -44,12 +44,12 @@ def is_pythonfmu_binary(data: bytes) -> bool:
     return data[:4] == b"\x7fELF" and b"PyGILState_Ensure" in data
 
 
-@pytest.mark.parametrize("comp", list(FMUS))
+@pytest.mark.parametrize("comp", list(ALL_FMUS))
 def test_every_fmu_has_the_loader_in_front_of_pythonfmus_binary(built, comp):
     loader = native_loader()
     assert loader.binary is not None and loader.note is None, loader.note
     files = entries(built.fmus[comp])
-    model = FMUS[comp]
+    model = ALL_FMUS[comp]
     assert files[f"binaries/linux64/{model}.so"] == loader.binary
     assert not is_pythonfmu_binary(loader.binary)  # no Python symbol in the loader
     assert is_pythonfmu_binary(files[f"binaries/linux64/{REAL_BINARY}"])
