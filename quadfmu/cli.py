@@ -11,6 +11,7 @@ from pathlib import Path
 from quadfmu.exits import guarded, warn
 
 DEFAULT_SSP = Path("ssp") / "quadrotor.ssp"
+DEFAULT_FLIGHT_SSP = Path("ssp") / "quadrotor_flight.ssp"
 
 
 class ProgressBar:
@@ -46,6 +47,9 @@ def _add_simulate(sub: argparse._SubParsersAction, common: argparse.ArgumentPars
                    help=f"system description (default: {DEFAULT_SSP}; not used by --engine direct)")
     p.add_argument("--engine", choices=("fmpy", "direct"), default="fmpy",
                    help="fmpy: the FMUs through the FMPy master; direct: the core models, no FMI")
+    p.add_argument("--system", choices=("stand", "flight"), default=None,
+                   help="the system without an SSP: stand (default; ssp/quadrotor.ssp) or flight "
+                        "(ssp/quadrotor_flight.ssp); picks the direct engine's scenario")
     p.add_argument("--stop-time", type=float, default=None, help="end of the run, s (default 10)")
     p.add_argument("--step", type=float, default=None, help="communication step, s (default 0.001)")
     p.add_argument("--param", action="append", default=[], metavar="COMP.NAME=VALUE",
@@ -69,10 +73,14 @@ def _add_simulate(sub: argparse._SubParsersAction, common: argparse.ArgumentPars
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from quadfmu.models.scenario import STEP, STOP_TIME, parse_assignments
+    from quadfmu.models.scenario import FLIGHT_STOP_TIME, STEP, STOP_TIME, parse_assignments
 
     overrides = parse_assignments(args.param)
-    stop = args.stop_time if args.stop_time is not None else STOP_TIME
+    system = args.system
+    if system is None:  # an SSP named after the flight system picks its scenario too
+        system = "flight" if args.ssp is not None and Path(args.ssp).stem == "quadrotor_flight" else "stand"
+    stop = args.stop_time if args.stop_time is not None else (
+        FLIGHT_STOP_TIME if system == "flight" else STOP_TIME)
     step = args.step if args.step is not None else STEP
     progress = None if args.quiet else ProgressBar("simulating")
     record = [n.strip() for n in args.record.split(",") if n.strip()] if args.record is not None else None
@@ -80,7 +88,8 @@ def _simulate(args: argparse.Namespace) -> int:
         warn("simulate", f"--record {args.record!r} names no column: the file will hold only time")
     from quadfmu.simulate import run_simulation
 
-    return run_simulation(args, overrides, stop, step, record, progress, DEFAULT_SSP)
+    default_ssp = DEFAULT_FLIGHT_SSP if system == "flight" else DEFAULT_SSP
+    return run_simulation(args, overrides, stop, step, record, progress, default_ssp, system)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,5 +1,9 @@
 """The direct engine: the closed loop over the core models, with no FMI in between.
 
+A scenario with a ``position`` loop is the flight system: the order is then wind, position,
+controller, plant (the position loop samples the plant at t_k and the controller reads its
+commands of t_k), and the columns gain ``position.*``.
+
 It is the reference that runs through the FMUs must reproduce, so it follows the
 co-simulation master's semantics exactly (Gauss-Seidel in the order wind, controller, plant,
 fixed communication step h, time t_k = t_0 + k h from an integer counter):
@@ -20,10 +24,12 @@ from collections.abc import Callable, Iterable
 from quadfmu.interrupt import STOP, Interrupted, stop_on_signals
 from quadfmu.models import controller as ctrl_mod
 from quadfmu.models import plant as plant_mod
+from quadfmu.models import position as position_mod
 from quadfmu.models import wind as wind_mod
 from quadfmu.models.controller import RobustIDC
 from quadfmu.models.errors import ParameterError, QuadFmuError, SimulationError
 from quadfmu.models.plant import Quadrotor
+from quadfmu.models.position import PositionController
 from quadfmu.models.scenario import STEP, STOP_TIME, Scenario
 from quadfmu.models.wind import WindGenerator
 from quadfmu.results import Recorder, Result, ResultsWriteError
@@ -32,7 +38,9 @@ COLUMNS = (("time",)
            + tuple(f"plant.{n}" for n in plant_mod.OUTPUT_NAMES)
            + tuple(f"controller.{n}" for n in ctrl_mod.OUTPUT_NAMES)
            + tuple(f"wind.{n}" for n in wind_mod.OUTPUT_NAMES))
-"""Columns of a direct-engine result, in order."""
+"""Columns of a direct-engine result of the stand, in order."""
+FLIGHT_COLUMNS = COLUMNS + tuple(f"position.{n}" for n in position_mod.OUTPUT_NAMES)
+"""Columns of a direct-engine result of the flight system, in order."""
 
 
 def step_count(start: float, stop: float, step: float) -> int:
@@ -61,7 +69,8 @@ def simulate_direct(scenario: Scenario | None = None, stop_time: float = STOP_TI
     the values visible at t_k, so the plant integrates with the controller and wind outputs
     of the previous step (those of initialization at k = 0), as a Jacobi master does.
 
-    ``record`` selects columns (default: all of :data:`COLUMNS`). The values go to
+    ``record`` selects columns (default: all of :data:`COLUMNS`, or :data:`FLIGHT_COLUMNS`
+    for a scenario with a position loop). The values go to
     ``recorder`` (default: one that keeps everything in memory); the result is what it
     keeps (None if it keeps nothing). On an error inside the loop a
     :class:`SimulationError` is raised that names the component and the time, with the
@@ -74,14 +83,19 @@ def simulate_direct(scenario: Scenario | None = None, stop_time: float = STOP_TI
         raise ParameterError(f"algorithm must be gauss-seidel or jacobi, got {algorithm!r}")
     jacobi = algorithm == "jacobi"
     n = step_count(start_time, stop_time, step)
-    columns, pick = _selection(record)
+    flight = scenario.position is not None
+    columns, pick = _selection(record, FLIGHT_COLUMNS if flight else COLUMNS)
+    recorder = recorder if recorder is not None else Recorder()
+    meta = {"engine": "direct", "step": step, "start_time": start_time, "stop_time": stop_time,
+            "algorithm": algorithm, "record_every": record_every, "system": "flight" if flight else "stand",
+            "parameters": scenario.parameters()}
+    if flight:
+        _simulate_flight(scenario, n, step, start_time, record_every, progress, algorithm, recorder,
+                         columns, pick, meta)
+        return recorder.result
     plant = Quadrotor(scenario.plant)
     controller = RobustIDC(scenario.controller)
     wind = WindGenerator(scenario.wind)
-    recorder = recorder if recorder is not None else Recorder()
-    meta = {"engine": "direct", "step": step, "start_time": start_time, "stop_time": stop_time,
-            "algorithm": algorithm, "record_every": record_every,
-            "parameters": scenario.parameters()}
 
     t = start_time
     stop = STOP
@@ -131,14 +145,67 @@ def simulate_direct(scenario: Scenario | None = None, stop_time: float = STOP_TI
     return recorder.result
 
 
-def _selection(record: Iterable[str] | None) -> tuple[tuple[str, ...], list[int] | None]:
-    """The recorded columns and their indices among the outputs (None: all of them)."""
+def _simulate_flight(scenario: Scenario, n: int, step: float, start_time: float, record_every: int,
+                     progress: Callable[[int, int], None] | None, algorithm: str, recorder: Recorder,
+                     columns: tuple[str, ...], pick: list[int] | None, meta: dict) -> None:
+    """The loop of :func:`simulate_direct` with the position loop between wind and controller."""
+    jacobi = algorithm == "jacobi"
+    plant = Quadrotor(scenario.plant)
+    controller = RobustIDC(scenario.controller)
+    wind = WindGenerator(scenario.wind)
+    position = PositionController(scenario.position)
+    stop = STOP
+    t = start_time
+    stage = "wind"
+    k = 0
+    with stop_on_signals(), recorder.recording(columns, meta) as rec:
+        record_row = rec.record
+        y_plant = plant.outputs()
+        y_pos = position.initial(t, y_plant[9:15] + (y_plant[2],))
+        y_ctrl = controller.compute(t, *y_plant[:6], *y_pos[:10])
+        y_wind = wind.output(t)
+        values = y_plant + y_ctrl + y_wind + y_pos
+        record_row(t, values if pick is None else [values[i] for i in pick])
+        try:
+            for k in range(n):
+                t = start_time + k * step
+                if stop[0]:
+                    raise Interrupted(stop[0], f"at t = {t!r} s")
+                held_ctrl = y_ctrl[:4] + y_wind
+                held_cmd = y_pos[:10]
+                stage = "wind"
+                y_wind = wind.step(t, step)
+                stage = "position"
+                y_pos = position.step(t, step, y_plant[9:15] + (y_plant[2],))
+                stage = "controller"
+                y_ctrl = controller.compute(t, *y_plant[:6], *(held_cmd if jacobi else y_pos[:10]))
+                stage = "plant"
+                plant.step(step, held_ctrl if jacobi else y_ctrl[:4] + y_wind)
+                y_plant = plant.outputs()
+                if (k + 1) % record_every == 0:
+                    stage = "recording"
+                    values = y_plant + y_ctrl + y_wind + y_pos
+                    record_row(start_time + (k + 1) * step,
+                               values if pick is None else [values[i] for i in pick])
+                if progress is not None and k % 1000 == 0:
+                    progress(k, n)
+        except ResultsWriteError:
+            raise
+        except QuadFmuError as err:
+            raise SimulationError(f"{stage} failed at t = {t!r} s (step {k}): {err}") from err
+    if progress is not None:
+        progress(n, n)
+
+
+def _selection(record: Iterable[str] | None,
+               outputs: tuple[str, ...]) -> tuple[tuple[str, ...], list[int] | None]:
+    """The recorded columns and their indices among ``outputs`` after time (None: all)."""
     if record is None:
-        return COLUMNS, None
+        return outputs, None
     wanted = set(record) - {"time"}
-    unknown = sorted(wanted - set(COLUMNS))
+    unknown = sorted(wanted - set(outputs))
     if unknown:
         raise ParameterError(f"cannot record {', '.join(unknown)}: not an output; "
-                             f"outputs: {', '.join(COLUMNS[1:])}")
-    pick = [i - 1 for i, c in enumerate(COLUMNS) if c in wanted]
-    return ("time",) + tuple(COLUMNS[i + 1] for i in pick), pick
+                             f"outputs: {', '.join(outputs[1:])}")
+    pick = [i - 1 for i, c in enumerate(outputs) if c in wanted]
+    return ("time",) + tuple(outputs[i + 1] for i in pick), pick

@@ -37,10 +37,12 @@ class OutputPathError(QuadFmuError):
 
 def run_simulation(args: argparse.Namespace, overrides: Mapping[str, str], stop: float,
                    step: float, record: list[str] | None,
-                   progress: Callable[[int, int], None] | None, default_ssp: Path) -> int:
+                   progress: Callable[[int, int], None] | None, default_ssp: Path,
+                   system: str = "stand") -> int:
     """Run ``quadfmu simulate`` (see the module docstring); returns the exit code.
-    ``default_ssp`` is the system the fmpy engine runs when ``args.ssp`` is None."""
-    from quadfmu.models.scenario import Scenario
+    ``default_ssp`` is the system the fmpy engine runs when ``args.ssp`` is None; ``system``
+    (stand or flight) picks the direct engine's scenario and the plot."""
+    from quadfmu.models.scenario import scenario_for
 
     with stop_on_signals():
         ssp = None if args.engine == "direct" else Path(args.ssp or default_ssp)
@@ -49,11 +51,13 @@ def run_simulation(args: argparse.Namespace, overrides: Mapping[str, str], stop:
         plot = None
         if args.plot:
             plot = check_output(args.plot, "--plot", _plot_formats(), reads + [output])
-            missing = [c for c in PLOT_COLUMNS[:3] if record is not None and c not in record]
+            needed = PLOT_COLUMNS[:3] if system == "stand" else ()
+            missing = [c for c in needed if record is not None and c not in record]
             if missing:
                 raise OutputPathError(f"--plot draws {', '.join(missing)}: add them to --record")
         try:
-            return _run(args, overrides, stop, step, record, progress, ssp, output, plot, Scenario)
+            return _run(args, overrides, stop, step, record, progress, ssp, output, plot,
+                        scenario_for(system).with_overrides(overrides), system)
         except Interrupted as stopped:
             _end_progress_line(progress)
             print(f"quadfmu simulate: {stopped}; nothing more written", file=sys.stderr)
@@ -62,12 +66,12 @@ def run_simulation(args: argparse.Namespace, overrides: Mapping[str, str], stop:
 
 def _run(args: argparse.Namespace, overrides: Mapping[str, str], stop: float, step: float,
          record: list[str] | None, progress: Callable[[int, int], None] | None,
-         ssp: Path | None, output: Path, plot: Path | None, scenario_cls: Any) -> int:
+         ssp: Path | None, output: Path, plot: Path | None, scenario: Any, system: str) -> int:
     from quadfmu.results.files import partial_path, writer_for
 
-    keep: Iterable[str] = ()
-    if plot is not None:
-        keep = [c for c in PLOT_COLUMNS if record is None or c in record]
+    keep: Iterable[str] | None = ()
+    if plot is not None:  # the stand's plot draws a few columns; the flight's, every one
+        keep = [c for c in PLOT_COLUMNS if record is None or c in record] if system == "stand" else None
     recorder = Recorder([writer_for(output)], keep=keep)
     started = time.perf_counter()
     failure: BaseException | None = None
@@ -77,7 +81,6 @@ def _run(args: argparse.Namespace, overrides: Mapping[str, str], stop: float, st
 
             if args.plant:
                 raise QuadFmuError("--plant needs the fmpy engine (the direct engine runs no FMU)")
-            scenario = scenario_cls().with_overrides(overrides)
             from quadfmu.exits import warn
             from quadfmu.fmi.checks import setting_warnings
 
@@ -123,7 +126,7 @@ def _run(args: argparse.Namespace, overrides: Mapping[str, str], stop: float, st
     if plot is not None and recorder.result is not None:
         if STOP[0]:
             raise Interrupted(STOP[0], f"after the run; {output} is complete, no plot drawn")
-        _draw(recorder.result, plot, scenario_cls().with_overrides(overrides))
+        _draw(recorder.result, plot, scenario, system)
         if not args.quiet:
             print(f"wrote {plot}")
     if not args.quiet and recorder.rows > 1:
@@ -181,16 +184,20 @@ def _plot_formats() -> tuple[str, ...]:
     return tuple(f".{ext}" for ext in sorted(FigureCanvasBase.get_supported_filetypes()))
 
 
-def _draw(result: Any, plot: Path, scenario: Any) -> None:
+def _draw(result: Any, plot: Path, scenario: Any, system: str) -> None:
     """The plot, drawn to a temporary file beside ``plot`` and renamed (atomic too)."""
     from quadfmu.studies.plotting import plot_run
+    from quadfmu.studies.report.flight import plot_flight
 
     plot.parent.mkdir(parents=True, exist_ok=True)
     fd, name = tempfile.mkstemp(dir=plot.parent, prefix=f".{plot.stem}.", suffix=plot.suffix)
     os.close(fd)
     tmp = Path(name)
     try:
-        plot_run(result, tmp, scenario=scenario)
+        if system == "flight":
+            plot_flight(result, tmp)
+        else:
+            plot_run(result, tmp, scenario=scenario)
         os.chmod(tmp, 0o644)
         os.replace(tmp, plot)
     finally:

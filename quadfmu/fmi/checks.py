@@ -61,9 +61,9 @@ def own_params_class(md: Any) -> type | None:
     """The core's parameter class of one of the project's own FMUs (by model name and version),
     or None for any other FMU, or when the adapters' sources are not at hand."""
     from quadfmu import __version__
-    from quadfmu.fmi.packaging import FMUS, load_component
+    from quadfmu.fmi.packaging import ALL_FMUS, load_component
 
-    if md.modelName not in FMUS.values() or getattr(md, "version", None) != __version__:
+    if md.modelName not in ALL_FMUS.values() or getattr(md, "version", None) != __version__:
         return None
     try:
         return _params_of(load_component(md.modelName))

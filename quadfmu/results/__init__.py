@@ -12,20 +12,24 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from quadfmu.results.recorder import Recorder, ResultsWriteError
+from quadfmu.results.errors import ResultsFileError, ResultsWriteError
+from quadfmu.results.recorder import Recorder
 from quadfmu.results.table import Result, max_abs_difference
 
 if TYPE_CHECKING:
     from collections.abc import Iterable
 
-__all__ = ["Recorder", "Result", "ResultsWriteError", "max_abs_difference", "read", "write"]
+__all__ = ["Recorder", "Result", "ResultsFileError", "ResultsWriteError", "max_abs_difference", "read",
+           "write"]
 
 
 def read(path: str | Path, columns: Iterable[str] | None = None) -> Result:
-    """Read a results file (.csv or .parquet); see :func:`quadfmu.results.files.read`."""
-    from quadfmu.results.files import read as read_file
+    """Read a results file written by quadfmu (.csv or .parquet) as a :class:`Result`;
+    ``columns`` reads only those (and ``time``). See :func:`quadfmu.results.files.read_columns`
+    for what ``meta`` holds."""
+    from quadfmu.results.files import read_columns
 
-    return read_file(path, columns)
+    return Result.from_columns(*read_columns(path, columns))
 
 
 def write(result: Result, path: str | Path) -> Path:

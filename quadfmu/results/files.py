@@ -35,9 +35,7 @@ import numpy as np
 import pyarrow as pa
 
 import quadfmu
-from quadfmu.models.errors import QuadFmuError
-from quadfmu.results.recorder import ResultsWriteError
-from quadfmu.results.table import Result
+from quadfmu.results.errors import ResultsFileError, ResultsWriteError
 
 FORMATS = (".csv", ".parquet")
 """Extensions of the results files, each with its writer."""
@@ -54,10 +52,6 @@ _META_FIELDS = ("engine", "algorithm", "step", "start_time", "stop_time", "recor
 
 _ROW_GROUP_ROWS = 16384
 """Rows per Parquet row group (chunks are gathered up to this)."""
-
-
-class ResultsFileError(QuadFmuError):
-    """A results file is missing, not one of ours, or malformed; the message names it."""
 
 
 def partial_path(target: str | Path) -> Path:
@@ -211,10 +205,11 @@ class ParquetWriter(_FileWriter):
             self._pq.close()
 
 
-def write_result(result: Result, target: str | Path,
+def write_result(result: Any, target: str | Path,
                  signals: Mapping[str, tuple[str, str]] | None = None) -> Path:
-    """Write a :class:`Result` to ``target`` (format by extension), atomically; a result
-    whose ``meta`` has ``partial`` is written as such, to ``NAME.partial.EXT``."""
+    """Write a :class:`~quadfmu.results.table.Result` to ``target`` (format by extension),
+    atomically; a result whose ``meta`` has ``partial`` is written as such, to
+    ``NAME.partial.EXT``."""
     writer = writer_for(target)
     writer.open(result.names, result.meta, {**result.meta.get("signals", {}), **(signals or {})})
     try:
@@ -226,8 +221,11 @@ def write_result(result: Result, target: str | Path,
         raise
 
 
-def read(path: str | Path, columns: Iterable[str] | None = None) -> Result:
-    """A results file written by quadfmu (.csv or .parquet), as a :class:`Result`.
+def read_columns(path: str | Path, columns: Iterable[str] | None = None
+                 ) -> tuple[list[str], list[array], dict[str, Any]]:
+    """A results file written by quadfmu (.csv or .parquet) as (names, columns, meta), what
+    :meth:`Result.from_columns <quadfmu.results.table.Result.from_columns>` takes
+    (:func:`quadfmu.results.read` makes the Result).
 
     ``meta`` has ``partial`` (the reason) for a partial file, and for Parquet the run's
     metadata and ``signals`` ({column: (unit, description)}). ``columns`` reads only those
@@ -258,7 +256,7 @@ def read(path: str | Path, columns: Iterable[str] | None = None) -> Result:
         buf = array("d")
         buf.frombytes(memoryview(values).cast("B"))
         cols.append(buf)
-    return Result.from_columns(names, cols, meta)
+    return list(names), cols, meta
 
 
 def _read_csv(path: Path, wanted: list[str] | None) -> tuple[pa.Table, dict[str, Any]]:

@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from quadfmu.models.errors import QuadFmuError
+from quadfmu.results.errors import ResultsWriteError
 from quadfmu.results.table import Result, _check_names
 
 CHUNK_ROWS = 4096
@@ -39,10 +40,6 @@ TIME_SIGNAL = ("s", "Communication point t_k = t_0 + k h")
 
 _QUEUE_CHUNKS = 4
 """Chunks waiting for the writer thread at most; then the run waits for it."""
-
-
-class ResultsWriteError(QuadFmuError):
-    """A results file could not be written; the message names it."""
 
 
 class Writer(Protocol):

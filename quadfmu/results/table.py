@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from array import array
 from collections.abc import Iterable, Iterator, Sequence
+from pathlib import Path
 from typing import Any
 
 from quadfmu.models.errors import QuadFmuError
@@ -78,6 +79,19 @@ class Result:
             return out
         col = self._cols[self._at(name)]
         return np.frombuffer(col, dtype=float).copy() if len(col) else np.empty(0)
+
+    @classmethod
+    def read_csv(cls, path: str | Path) -> Result:
+        """A results file (.csv, or .parquet) read back: :func:`quadfmu.results.read`."""
+        from quadfmu.results.files import read_columns
+
+        return cls.from_columns(*read_columns(path))
+
+    def write(self, path: str | Path) -> Path:
+        """Write to ``path`` (.csv or .parquet), atomically: :func:`quadfmu.results.write`."""
+        from quadfmu.results.files import write_result
+
+        return write_result(self, path)
 
     @property
     def time(self) -> list[float]:

@@ -45,6 +45,13 @@ CASES = {
                             "tau_const_x": 0.01, "tau_noise_std_y": 0.005},
              "inputs": {},
              "moving": ("wind_x", "wind_y", "wind_z", "tau_wind_y", "tau_wind_z")},
+    # the position loop off its path, moving and turned: references, thrust and filters all move
+    "position": {"stop": 1.0, "bools": {},
+                 "parameters": {"tilt_max": 0.3, "omega_f": 15.0},
+                 "inputs": {"x": 0.3, "y": -0.2, "z": -0.8, "vx": 0.5, "vy": -0.1, "vz": 0.2,
+                            "psi": 0.1},
+                 "moving": ("phi_cmd", "theta_cmd", "phi_cmd_dot", "theta_cmd_ddot", "thrust_cmd",
+                            "ax_cmd", "ay_cmd", "az_cmd")},
     # the closed loop: 5 s, because the default manoeuvre (pitch 0 -> 0.5 rad) runs over [1, 4] s
     "container": {"stop": 5.0, "bools": {},
                   "parameters": {"controller.rho": 10.0, "controller.epsilon": 0.005},
@@ -124,7 +131,11 @@ def test_the_c_host_runs_every_fmu_like_fmpy_from_a_clean_environment(host, unzi
     assert data.shape == (len(ref), 1 + len(outputs)) == (steps + 1, 1 + len(outputs))
     assert np.max(np.abs(data[:, 0] - ref.array("time"))) < 1e-12
     for j, out in enumerate(outputs, start=1):
-        assert np.max(np.abs(data[:, j] - ref.array(f"{name}.{out}"))) <= 1e-12, out
+        # relative to the signal's size: the host passes h = (k+1)h - kh, which differs from h in
+        # the last bits, and the position loop's reference filter (gain omega_f^2) carries that
+        # into its second derivative (1.6e-12 on values up to 20 rad/s^2)
+        scale = max(1.0, float(np.max(np.abs(ref.array(f"{name}.{out}")))))
+        assert np.max(np.abs(data[:, j] - ref.array(f"{name}.{out}"))) <= 1e-12 * scale, out
     for out in spec["moving"]:
         assert np.ptp(data[:, outputs.index(out) + 1]) > 1e-5, out  # the run is not trivial
 

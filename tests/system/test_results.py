@@ -22,8 +22,8 @@ import pytest
 
 from quadfmu.cli import main
 from quadfmu.engine import COLUMNS, simulate_direct
-from quadfmu.results import Recorder, Result, ResultsWriteError, read, write
-from quadfmu.results.files import ResultsFileError, partial_path, writer_for
+from quadfmu.results import Recorder, Result, ResultsFileError, ResultsWriteError, read, write
+from quadfmu.results.files import partial_path, writer_for
 
 ROOT = Path(__file__).resolve().parents[2]
 
