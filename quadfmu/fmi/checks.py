@@ -114,6 +114,18 @@ def sampling_gain(ctrl: Any, step: float) -> float:
     return YAW_FACTOR * step * ctrl.rho * b / ctrl.epsilon
 
 
+def ignored_inputs(params: Any) -> set[str]:
+    """Inputs that one of our own models does not read under ``params``: the controller's
+    reference and thrust commands, unless ``external_references`` is set (the stand system
+    leaves them unconnected on purpose)."""
+    from quadfmu.models.controller import COMMAND_NAMES
+    from quadfmu.models.params import ControllerParams
+
+    if isinstance(params, ControllerParams) and not params.external_references:
+        return set(COMMAND_NAMES)
+    return set()
+
+
 def setting_warnings(ctrl: Any, plant: Any, step: float, stop: float, start: float = 0.0,
                      algorithm: str = "gauss-seidel", prefix: str = "") -> list[str]:
     """Warnings for legal but suspicious settings (see the module docstring); ``ctrl`` and
@@ -171,7 +183,8 @@ def preflight(components: list[Any], system: Any, values: Mapping[str, Mapping[s
         params = own_params(c.name, c.md, values[c.name], sources)
         if params is not None:
             own[type(params).__name__] = params
-        loose = [v.name for v in c.md.modelVariables if v.causality == "input"
+        ignored = ignored_inputs(params)
+        loose = [v.name for v in c.md.modelVariables if v.causality == "input" and v.name not in ignored
                  and (c.name, v.name) not in connected and v.name not in values[c.name]]
         if loose:
             text = (f"{c.name}: input(s) {', '.join(loose)} of {c.spec.fmu.name} are neither connected "

@@ -409,3 +409,13 @@ def test_a_max_step_of_hours_is_warned_about_before_the_run(built, tmp_path):
         proc.kill()
         proc.communicate(timeout=60)
     assert "plant.max_step=1e-09 s means 1e+10 RK4 substeps" in line and "h of computing" in line
+
+
+# -- the shipped systems themselves --------------------------------------------------------------
+@pytest.mark.parametrize("system", ["stand", "flight"])
+def test_the_shipped_systems_run_without_a_single_warning(built, tmp_path, system):
+    """The checks above stay quiet on good input: the stand leaves the controller's command
+    inputs unconnected on purpose (it does not read them without external_references)."""
+    run = simulate(built, tmp_path, "--quiet", ssp=built.systems[system][0])
+    assert run.code == 0, run.text
+    assert run.err == "", run.err
