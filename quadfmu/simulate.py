@@ -42,8 +42,6 @@ def run_simulation(args: argparse.Namespace, overrides: Mapping[str, str], stop:
     """Run ``quadfmu simulate`` (see the module docstring); returns the exit code.
     ``default_ssp`` is the system the fmpy engine runs when ``args.ssp`` is None; ``system``
     (stand or flight) picks the direct engine's scenario and the plot."""
-    from quadfmu.models.scenario import scenario_for
-
     with stop_on_signals():
         ssp = None if args.engine == "direct" else Path(args.ssp or default_ssp)
         reads = [p for p in (ssp, args.plant) if p is not None]
@@ -56,8 +54,7 @@ def run_simulation(args: argparse.Namespace, overrides: Mapping[str, str], stop:
             if missing:
                 raise OutputPathError(f"--plot draws {', '.join(missing)}: add them to --record")
         try:
-            return _run(args, overrides, stop, step, record, progress, ssp, output, plot,
-                        scenario_for(system).with_overrides(overrides), system)
+            return _run(args, overrides, stop, step, record, progress, ssp, output, plot, system)
         except Interrupted as stopped:
             _end_progress_line(progress)
             print(f"quadfmu simulate: {stopped}; nothing more written", file=sys.stderr)
@@ -66,7 +63,8 @@ def run_simulation(args: argparse.Namespace, overrides: Mapping[str, str], stop:
 
 def _run(args: argparse.Namespace, overrides: Mapping[str, str], stop: float, step: float,
          record: list[str] | None, progress: Callable[[int, int], None] | None,
-         ssp: Path | None, output: Path, plot: Path | None, scenario: Any, system: str) -> int:
+         ssp: Path | None, output: Path, plot: Path | None, system: str) -> int:
+    from quadfmu.models.scenario import scenario_for
     from quadfmu.results.files import partial_path, writer_for
 
     keep: Iterable[str] | None = ()
@@ -81,6 +79,7 @@ def _run(args: argparse.Namespace, overrides: Mapping[str, str], stop: float, st
 
             if args.plant:
                 raise QuadFmuError("--plant needs the fmpy engine (the direct engine runs no FMU)")
+            scenario = scenario_for(system).with_overrides(overrides)
             from quadfmu.exits import warn
             from quadfmu.fmi.checks import setting_warnings
 
@@ -126,7 +125,7 @@ def _run(args: argparse.Namespace, overrides: Mapping[str, str], stop: float, st
     if plot is not None and recorder.result is not None:
         if STOP[0]:
             raise Interrupted(STOP[0], f"after the run; {output} is complete, no plot drawn")
-        _draw(recorder.result, plot, scenario, system)
+        _draw(recorder.result, plot, scenario_for(system).with_overrides(overrides), system)
         if not args.quiet:
             print(f"wrote {plot}")
     if not args.quiet and recorder.rows > 1:

@@ -373,7 +373,8 @@ def test_a_tiny_inertia_without_drag_ends_in_a_named_failure(built, tmp_path):
                    "--param", "plant.Iz=1e-10", "--param", "plant.Kmz=0"], tmp_path)
     assert_clean(run, 1, "plant:", "t = ")
     assert "ZeroDivisionError" not in run.text
-    assert (tmp_path / "r.csv").stat().st_size > 1000  # what was computed is kept
+    # what was computed is kept, beside the target: r.csv would be the output of a complete run
+    assert (tmp_path / "r.partial.csv").stat().st_size > 1000 and not (tmp_path / "r.csv").exists()
 
 
 def test_debug_shows_the_traceback(built, tmp_path):
