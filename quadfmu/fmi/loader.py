@@ -121,6 +121,7 @@ def compile_loader(config: dict[str, str] | None = None, headers: bool = True) -
         if headers and os.path.isfile(os.path.join(include, "Python.h")):
             cmd += ["-DQFMU_HAVE_PYTHON_H", f"-I{include}"]
         cmd += [f"-D{key}={_c_string(value)}" for key, value in sorted(config.items())]
+        cmd += ["-DQFMU_ERROR_STATUSES"]  # our slaves' refusals and errors are fmi2Error (see the source)
         cmd += ["-Wl,--no-undefined", "-o", "loader.so", SOURCE.name,
                 "-ldl", "-lpthread"]
         try:

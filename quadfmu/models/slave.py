@@ -20,15 +20,17 @@ The adapter does the FMI bookkeeping:
 * **FMU state.** ``fmi2GetFMUstate`` saves every value and the core model's complete state:
   integrator, random generator. ``fmi2SetFMUstate`` restores both.
 * **Errors** name the variable at fault. The adapter logs them as fmi2Error, then raises;
-  PythonFMU then returns fmi2Fatal and forwards the exception text to the importer's logger,
-  which shows it when logging is on.
+  PythonFMU then answers fmi2Fatal (which the native loader turns into fmi2Error) and forwards
+  the exception text to the importer's logger, which shows it when logging is on.
 * **The FMI 2.0 co-simulation state machine** (instantiated -> initializationMode ->
   slaveInitialized -> terminated; error) is enforced: a call the standard does not allow in
   the current state is refused with a logged error naming the call and the state, and
   changes nothing. PythonFMU 0.7.0 can answer only three statuses from Python: fmi2OK,
   fmi2Discard (``do_step`` returned False) and fmi2Fatal (a Python exception); fmi2Error is
-  out of reach. So a refused ``fmi2DoStep`` answers fmi2Discard, any other refused call
-  fmi2Fatal; either way the instance stays intact (see :func:`_compensate_pythonfmu`) and
+  out of reach. So a refused ``fmi2DoStep`` returns False and any other refused call raises;
+  the native loader in front of PythonFMU's binary (quadfmu/fmi/native/pyfmu_loader.c) turns
+  both into fmi2Error (without it, when no C compiler built it, the host sees fmi2Discard or
+  fmi2Fatal). Either way the instance stays intact (see :func:`_compensate_pythonfmu`) and
   may still be read, reset or freed. ``fmi2GetReal`` & co. are also allowed in the
   instantiated state (PythonFMU's builder reads the start values so). Each ``fmi2DoStep``
   must start where the last one ended (the start time first), within

@@ -337,12 +337,12 @@ def test_a_bad_parameter_reaches_the_logger_by_name(fmus, component, params, nam
     slave = u.instantiate(name)
     with pytest.raises(FMICallException) as info:
         u.initialize(slave, params)
-    assert info.value.status == 4  # PythonFMU turns the exception into fmi2Fatal
+    assert info.value.status == 3  # fmi2Error: PythonFMU answers fmi2Fatal, the native loader maps it
     u.free(slave)
     errors = [m for m in _own(name) if m.status == "error"]
     assert errors and named in errors[0].text and errors[0].category == "logStatusError"
     assert errors[0].text.startswith(f"{name}: bad parameter: ")
-    fatal = [m for m in _own(name) if m.status == "fatal"]
+    fatal = [m for m in _own(name) if m.status == "fatal"]  # PythonFMU still logs its echo as fatal
     assert fatal and fatal[0].category == "" and "[exitInitializationMode]" in fatal[0].text
     assert _own(name).index(errors[0]) < _own(name).index(fatal[0])  # the named one comes first
 

@@ -217,4 +217,4 @@ def test_an_fmu_error_reaches_the_c_hosts_logger_by_name(host, unzipped, tmp_pat
     proc = run(command(host, folder, md, tmp_path / "nan.csv", "plant", inputs=inputs), timeout=60)
     assert proc.returncode == 3
     assert "[fmi2Error][logStatusError] fmi2_host: initialization: input Omega2 is not finite" in proc.stderr
-    assert "fmi2ExitInitializationMode failed with status fmi2Fatal" in proc.stderr
+    assert "fmi2ExitInitializationMode failed with status fmi2Error" in proc.stderr

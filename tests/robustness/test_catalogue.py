@@ -277,7 +277,10 @@ def fmu(built, tmp_path):
     instance.route_messages(None)
 
 
-DISCARD, FATAL = 2, 4
+ERROR = 3
+"""fmi2Error: what every refused call answers. PythonFMU 0.7.0 itself can only answer fmi2Discard
+(do_step returned False) or fmi2Fatal (a Python exception); the native loader in front of it
+maps both to fmi2Error (quadfmu/fmi/native/pyfmu_loader.c, QFMU_ERROR_STATUSES)."""
 
 
 def test_dostep_before_exit_initialization_mode_is_refused_and_changes_nothing(fmu):
@@ -286,7 +289,7 @@ def test_dostep_before_exit_initialization_mode_is_refused_and_changes_nothing(f
     p.s.setupExperiment(startTime=0.0)
     p.s.enterInitializationMode()
     before = p.outputs()
-    assert p.step(0.0, 1e-3) == DISCARD
+    assert p.step(0.0, 1e-3) == ERROR
     assert p.outputs() == before
     assert "fmi2DoStep refused" in p.errors()[-1] and "initializationMode" in p.errors()[-1]
     p.s.exitInitializationMode()
@@ -299,14 +302,14 @@ def test_dostep_after_terminate_is_refused(fmu):
     assert p.step(0.0, 1e-3) == 0
     p.s.terminate()
     before = p.outputs()
-    assert p.step(1e-3, 1e-3) == DISCARD and p.outputs() == before
+    assert p.step(1e-3, 1e-3) == ERROR and p.outputs() == before
     assert "terminated" in p.errors()[-1]
 
 
 def test_a_wrong_state_call_is_refused_with_its_name(fmu):
     p = fmu("plant", "sm_enter")
     p.start()
-    assert p.s.dll.fmi2EnterInitializationMode(p.s.component) == FATAL  # PythonFMU: no fmi2Error
+    assert p.s.dll.fmi2EnterInitializationMode(p.s.component) == ERROR
     assert "fmi2EnterInitializationMode is not allowed in the slaveInitialized state" in p.errors()[-1]
     assert p.step(0.0, 1e-3) == 0  # intact
 
@@ -317,7 +320,7 @@ def test_the_communication_point_must_continue_where_the_last_step_ended(fmu, t)
     p.start()
     assert p.step(0.0, 1e-3) == 0
     before = p.outputs()
-    assert p.step(t, 1e-3) == DISCARD and p.outputs() == before
+    assert p.step(t, 1e-3) == ERROR and p.outputs() == before
     assert "does not continue where the last step ended (0.001 s)" in p.errors()[-1]
     assert p.step(1e-3 * (1 + 1e-12), 1e-3) == 0  # within the documented tolerance
 
@@ -326,7 +329,7 @@ def test_the_communication_point_must_continue_where_the_last_step_ended(fmu, t)
 def test_huge_or_empty_steps_are_refused_at_once(fmu, h):
     p = fmu("plant", "sm_big")
     p.start()
-    assert p.step(0.0, h) == DISCARD
+    assert p.step(0.0, h) == ERROR
     assert "outside (0, 10] s" in p.errors()[-1]
 
 
@@ -347,7 +350,7 @@ def test_a_serialized_state_of_another_fmu_is_refused_whole(fmu):
     state = ctypes.c_void_p()
     data = (ctypes.c_char * len(blob)).from_buffer_copy(blob)
     status = p.s.dll.fmi2DeSerializeFMUstate(p.s.component, data, len(blob), ctypes.byref(state))
-    assert status == FATAL
+    assert status == ERROR
     assert "it is the state of Wind, not of QuadrotorPlant" in p.errors()[-1]
     assert p.outputs() == before
     assert p.step(5e-3, 1e-3) == 0  # nothing was overwritten: the plant goes on

@@ -402,7 +402,22 @@ EXPORT void finalizePythonInterpreter(void)
     if (R.finalizePythonInterpreter) R.finalizePythonInterpreter();
 }
 
+/* With QFMU_ERROR_STATUSES (quadfmu's build sets it), the statuses PythonFMU 0.7.0 gives a slave
+ * no way to choose are mapped to the one FMI 2.0 names for them.  PythonFMU answers fmi2Fatal
+ * for any Python exception and fmi2Discard when do_step returns False.  quadfmu's slaves
+ * (quadfmu/models/slave.py) raise only for errors an instance recovers from -- a call in the
+ * wrong state, refused with nothing changed, or an out-of-domain value, which puts the slave
+ * in its error state until fmi2Reset -- and return False only to refuse a step, with nothing
+ * changed.  Both are fmi2Error in the standard (section 2.1.3); fmi2Fatal would tell the host
+ * that every instance of the FMU is lost.  Without the macro the statuses pass unchanged, as a
+ * generic PythonFMU slave may mean fmi2Discard. */
+#ifdef QFMU_ERROR_STATUSES
+static fmi2Status qfmu_status(fmi2Status s) { return (s == fmi2Fatal || s == fmi2Discard) ? fmi2Error : s; }
+#else
+static fmi2Status qfmu_status(fmi2Status s) { return s; }
+#endif
+
 #define QFMU_FORWARD(ret, name, params, args, err) \
-    EXPORT ret name params { return R.name ? R.name args : (err); }
+    EXPORT ret name params { return R.name ? qfmu_status(R.name args) : (err); }
 QFMU_FUNCTIONS(QFMU_FORWARD)
 #undef QFMU_FORWARD
