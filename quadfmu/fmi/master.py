@@ -30,7 +30,7 @@ from typing import Any
 
 from quadfmu.fmi.contract import ContractError, check_model_description
 from quadfmu.fmi.instance import STATUS, Component, Message, route_messages, typed_value
-from quadfmu.fmi.ssp import ComponentSpec, SspError, read_system
+from quadfmu.fmi.ssp import ComponentSpec, SspError, SystemSpec, read_system
 from quadfmu.models.errors import ParameterError, SimulationError
 from quadfmu.results import Result
 
@@ -59,8 +59,6 @@ def simulate_system(ssp: str | Path, stop_time: float | None = None, step: float
     sets. ``record`` selects columns (``plant.theta``, ...; default: every Real output).
     ``logger`` receives every FMU message (default: warnings and errors go to stderr).
     Time is ``start_time + k * step``; both default to the SSD's DefaultExperiment."""
-    from quadfmu.engine import step_count
-
     if algorithm not in ("gauss-seidel", "jacobi"):
         raise ParameterError(f"algorithm must be gauss-seidel or jacobi, got {algorithm!r}")
     if record_every < 1:
@@ -79,133 +77,22 @@ def simulate_system(ssp: str | Path, stop_time: float | None = None, step: float
     result: Result | None = None
     route_messages(on_message)
     try:
-        t0 = system.start_time if start_time is None else float(start_time)
-        stop = stop_time if stop_time is not None else system.stop_time
-        h = step if step is not None else system.step
-        if stop is None or h is None:
-            raise SspError(f"{ssp}: no stop time or step size in its DefaultExperiment; "
-                           "give --stop-time and --step")
-        n_steps = step_count(t0, stop, h)
+        t0, stop, h, n_steps = _timing(system, ssp, start_time, stop_time, step)
         for spec in system.components:
             components.append(Component(spec, system.workdir))
         by_name = {c.name: c for c in components}
-        # the contract, for a plant brought from elsewhere
-        for c in components:
-            if c.spec.third_party:
-                report = check_model_description(c.md, c.name)
-                if not report.ok:
-                    listing = "\n  - ".join(report.mismatches)
-                    raise ContractError(
-                        f"--plant {c.spec.fmu} does not meet the plant contract of "
-                        f"docs/interface.md:\n  - {listing}", report.mismatches)
-        # connections must name real variables of the right causality and type
-        consumers: dict[str, list[tuple[str, str, str]]] = {c.name: [] for c in components}
-        for a, ac, b, bc in system.connections:
-            for comp, var, causality in ((a, ac, "output"), (b, bc, "input")):
-                v = by_name[comp].var.get(var)
-                if v is None:
-                    raise SspError(f"connection {a}.{ac} -> {b}.{bc}: {comp} "
-                                   f"({by_name[comp].spec.fmu.name}) has no variable {var!r}")
-                if v.causality != causality or v.type != "Real":
-                    raise SspError(f"connection {a}.{ac} -> {b}.{bc}: {comp}.{var} is a "
-                                   f"{v.type} {v.causality}, a Real {causality} is needed")
-            consumers[b].append((bc, a, ac))
-        # recorded and exchanged outputs, in model-description order
-        wanted = set(record) if record is not None else None
-        if wanted is not None:
-            known = {f"{c.name}.{v.name}" for c in components for v in c.md.modelVariables
-                     if v.causality == "output" and v.type == "Real"}
-            unknown = sorted(wanted - known - {"time"})
-            if unknown:
-                raise ParameterError(f"cannot record {', '.join(unknown)}: not a Real output; "
-                                     f"outputs: {', '.join(sorted(known))}")
-        needed = {(a, ac) for a, ac, _, _ in system.connections}
-        recorded: list[tuple[Component, int]] = []
-        for c in components:
-            outs = [v.name for v in c.md.modelVariables if v.causality == "output" and v.type == "Real"
-                    and (wanted is None or f"{c.name}.{v.name}" in wanted or (c.name, v.name) in needed)]
-            c.buffers(outs, [bc for bc, _, _ in consumers[c.name]])
-        for c in components:
-            for i, name in enumerate(c.out_names):
-                if wanted is None or f"{c.name}.{name}" in wanted:
-                    recorded.append((c, i))
-            c.sources = [(by_name[a], by_name[a].out_names.index(ac)) for _, a, ac in consumers[c.name]]
+        _check_contracts(components)
+        consumers = _check_connections(system, by_name)
+        recorded = _wire(system, components, by_name, consumers, record)
         columns = ["time"] + [f"{c.name}.{c.out_names[i]}" for c, i in recorded]
         result = Result(columns, meta={"engine": "fmpy", "algorithm": algorithm, "step": h,
                                        "stop_time": stop, "ssp": str(ssp), "log": messages})
-        # parameters: .ssv sets, then overrides
-        values: dict[str, dict[str, Any]] = {c.name: {} for c in components}
-        skipped: list[str] = []
-        for c in components:
-            for name, (_kind, text) in c.spec.parameters.items():
-                v = c.var.get(name)
-                if v is None or v.causality not in ("parameter", "input"):
-                    if c.spec.third_party:
-                        skipped.append(f"{c.name}.{name}")
-                        continue
-                    raise SspError(f"{c.name}: the parameter set names {name!r}, which "
-                                   f"{c.spec.fmu.name} has not as a parameter")
-                values[c.name][name] = typed_value(v.type, text, f"{c.name}.{name}")
-        connected_inputs = {(b, bc) for _, _, b, bc in system.connections}
-        for key, text in (parameters or {}).items():
-            comp, _, name = key.partition(".")
-            if comp not in by_name or not name:
-                raise ParameterError(f"parameter {key!r}: no component {comp!r}; components: "
-                                     f"{', '.join(by_name)}")
-            c = by_name[comp]
-            v = c.var.get(name)
-            if v is None or v.causality not in ("parameter", "input"):
-                if c.spec.third_party:
-                    skipped.append(key)
-                    continue
-                known = sorted(x.name for x in c.md.modelVariables if x.causality == "parameter")
-                raise ParameterError(f"unknown parameter {key!r}; {comp} has: {', '.join(known)}")
-            if (comp, name) in connected_inputs:
-                raise ParameterError(f"{key} is a connected input: its value comes from the connection")
-            values[comp][name] = typed_value(v.type, text, key)
+        values, skipped = _parameter_values(system, components, by_name, parameters)
         if skipped:
             print(f"quadfmu: {len(skipped)} parameter(s) the plant FMU lacks were skipped: "
                   f"{', '.join(skipped)}", file=sys.stderr)
         result.meta["skipped_parameters"] = skipped
-        # instantiate, set parameters, initialize with output -> input propagation
-        call = "fmi2Instantiate"
-        current = components[0]
-        try:
-            for c in components:
-                current = c
-                call = "fmi2Instantiate"
-                c.instantiate()
-                call = "fmi2Set* (parameters)"
-                for name, value in values[c.name].items():
-                    c.set_value(name, value)
-                call = "fmi2SetupExperiment"
-                c.slave.setupExperiment(startTime=t0)
-                call = "fmi2EnterInitializationMode"
-                c.slave.enterInitializationMode()
-                c.initialized = True
-            order = [by_name[n] for n in _order([c.name for c in components], system.connections)]
-            for _ in range(len(components) + 1):
-                before = [tuple(c.out_vals) for c in order]
-                for c in order:
-                    current = c
-                    _set_inputs(c)
-                    call = "fmi2GetReal (initialization)"
-                    c.slave.fmi2GetReal(c.slave.component, c.out_vrs, c.n_out, c.out_vals)
-                if before == [tuple(c.out_vals) for c in order]:
-                    break
-            for c in order:
-                current = c
-                call = "fmi2ExitInitializationMode"
-                c.slave.exitInitializationMode()
-                call = "fmi2GetReal"
-                c.slave.fmi2GetReal(c.slave.component, c.out_vrs, c.n_out, c.out_vals)
-                _check_finite(c, t0)
-        except SimulationError:
-            current.failed = True
-            raise
-        except Exception as err:
-            current.failed = True
-            raise SimulationError(_describe(current, call, t0, err, messages), result=result) from None
+        order = _start(system, components, values, t0, messages, result, Component.instantiate)
         result.rows.append((t0,) + tuple(c.out_vals[i] for c, i in recorded))
         _loop(order, recorded, result, t0, h, n_steps, algorithm == "jacobi", record_every,
               progress, messages)
@@ -221,6 +108,160 @@ def simulate_system(ssp: str | Path, stop_time: float | None = None, step: float
             shutil.rmtree(c.unzipdir, ignore_errors=True)
         shutil.rmtree(system.workdir, ignore_errors=True)
     return result
+
+
+def _timing(system: SystemSpec, ssp: str | Path, start_time: float | None, stop_time: float | None,
+            step: float | None) -> tuple[float, float, float, int]:
+    """Start time, stop time, step and step count of a run: as given, else the SSD's."""
+    from quadfmu.engine import step_count
+
+    t0 = system.start_time if start_time is None else float(start_time)
+    stop = stop_time if stop_time is not None else system.stop_time
+    h = step if step is not None else system.step
+    if stop is None or h is None:
+        raise SspError(f"{ssp}: no stop time or step size in its DefaultExperiment; "
+                       "give --stop-time and --step")
+    return t0, stop, h, step_count(t0, stop, h)
+
+
+def _check_contracts(components: list[Component]) -> None:
+    """The contract, for a plant brought from elsewhere."""
+    for c in components:
+        if c.spec.third_party:
+            report = check_model_description(c.md, c.name)
+            if not report.ok:
+                listing = "\n  - ".join(report.mismatches)
+                raise ContractError(
+                    f"--plant {c.spec.fmu} does not meet the plant contract of "
+                    f"docs/interface.md:\n  - {listing}", report.mismatches)
+
+
+def _check_connections(system: SystemSpec, by_name: Mapping[str, Component]
+                       ) -> dict[str, list[tuple[str, str, str]]]:
+    """Connections must name real variables of the right causality and type; returns, per
+    component, its connected inputs and their sources ``(input, source, output)``."""
+    consumers: dict[str, list[tuple[str, str, str]]] = {name: [] for name in by_name}
+    for a, ac, b, bc in system.connections:
+        for comp, var, causality in ((a, ac, "output"), (b, bc, "input")):
+            v = by_name[comp].var.get(var)
+            if v is None:
+                raise SspError(f"connection {a}.{ac} -> {b}.{bc}: {comp} "
+                               f"({by_name[comp].spec.fmu.name}) has no variable {var!r}")
+            if v.causality != causality or v.type != "Real":
+                raise SspError(f"connection {a}.{ac} -> {b}.{bc}: {comp}.{var} is a "
+                               f"{v.type} {v.causality}, a Real {causality} is needed")
+        consumers[b].append((bc, a, ac))
+    return consumers
+
+
+def _wire(system: SystemSpec, components: list[Component], by_name: Mapping[str, Component],
+          consumers: Mapping[str, list[tuple[str, str, str]]], record: Iterable[str] | None
+          ) -> list[tuple[Component, int]]:
+    """Recorded and exchanged outputs, in model-description order: the buffers of every
+    component and the sources of its inputs; returns the recorded ``(component, index)``."""
+    wanted = set(record) if record is not None else None
+    if wanted is not None:
+        known = {f"{c.name}.{v.name}" for c in components for v in c.md.modelVariables
+                 if v.causality == "output" and v.type == "Real"}
+        unknown = sorted(wanted - known - {"time"})
+        if unknown:
+            raise ParameterError(f"cannot record {', '.join(unknown)}: not a Real output; "
+                                 f"outputs: {', '.join(sorted(known))}")
+    needed = {(a, ac) for a, ac, _, _ in system.connections}
+    recorded: list[tuple[Component, int]] = []
+    for c in components:
+        outs = [v.name for v in c.md.modelVariables if v.causality == "output" and v.type == "Real"
+                and (wanted is None or f"{c.name}.{v.name}" in wanted or (c.name, v.name) in needed)]
+        c.buffers(outs, [bc for bc, _, _ in consumers[c.name]])
+    for c in components:
+        for i, name in enumerate(c.out_names):
+            if wanted is None or f"{c.name}.{name}" in wanted:
+                recorded.append((c, i))
+        c.sources = [(by_name[a], by_name[a].out_names.index(ac)) for _, a, ac in consumers[c.name]]
+    return recorded
+
+
+def _parameter_values(system: SystemSpec, components: list[Component], by_name: Mapping[str, Component],
+                      parameters: Mapping[str, Any] | None) -> tuple[dict[str, dict[str, Any]], list[str]]:
+    """Parameters: the .ssv sets, then the overrides, typed; and the names a third-party plant
+    lacks (skipped)."""
+    values: dict[str, dict[str, Any]] = {c.name: {} for c in components}
+    skipped: list[str] = []
+    for c in components:
+        for name, (_kind, text) in c.spec.parameters.items():
+            v = c.var.get(name)
+            if v is None or v.causality not in ("parameter", "input"):
+                if c.spec.third_party:
+                    skipped.append(f"{c.name}.{name}")
+                    continue
+                raise SspError(f"{c.name}: the parameter set names {name!r}, which "
+                               f"{c.spec.fmu.name} has not as a parameter")
+            values[c.name][name] = typed_value(v.type, text, f"{c.name}.{name}")
+    connected_inputs = {(b, bc) for _, _, b, bc in system.connections}
+    for key, text in (parameters or {}).items():
+        comp, _, name = key.partition(".")
+        if comp not in by_name or not name:
+            raise ParameterError(f"parameter {key!r}: no component {comp!r}; components: "
+                                 f"{', '.join(by_name)}")
+        c = by_name[comp]
+        v = c.var.get(name)
+        if v is None or v.causality not in ("parameter", "input"):
+            if c.spec.third_party:
+                skipped.append(key)
+                continue
+            known = sorted(x.name for x in c.md.modelVariables if x.causality == "parameter")
+            raise ParameterError(f"unknown parameter {key!r}; {comp} has: {', '.join(known)}")
+        if (comp, name) in connected_inputs:
+            raise ParameterError(f"{key} is a connected input: its value comes from the connection")
+        values[comp][name] = typed_value(v.type, text, key)
+    return values, skipped
+
+
+def _start(system: SystemSpec, components: list[Component], values: Mapping[str, Mapping[str, Any]],
+           t0: float, messages: list[Message], result: Result | None,
+           make_ready: Callable[[Component], None]) -> list[Component]:
+    """Bring each component to life with ``make_ready`` (fmi2Instantiate), set its parameters,
+    initialize with output -> input propagation; returns the Gauss-Seidel order."""
+    by_name = {c.name: c for c in components}
+    call = "fmi2Instantiate"
+    current = components[0]
+    try:
+        for c in components:
+            current = c
+            call = "fmi2Instantiate"
+            make_ready(c)
+            call = "fmi2Set* (parameters)"
+            for name, value in values[c.name].items():
+                c.set_value(name, value)
+            call = "fmi2SetupExperiment"
+            c.slave.setupExperiment(startTime=t0)
+            call = "fmi2EnterInitializationMode"
+            c.slave.enterInitializationMode()
+            c.initialized = True
+        order = [by_name[n] for n in _order([c.name for c in components], system.connections)]
+        for _ in range(len(components) + 1):
+            before = [tuple(c.out_vals) for c in order]
+            for c in order:
+                current = c
+                _set_inputs(c)
+                call = "fmi2GetReal (initialization)"
+                c.slave.fmi2GetReal(c.slave.component, c.out_vrs, c.n_out, c.out_vals)
+            if before == [tuple(c.out_vals) for c in order]:
+                break
+        for c in order:
+            current = c
+            call = "fmi2ExitInitializationMode"
+            c.slave.exitInitializationMode()
+            call = "fmi2GetReal"
+            c.slave.fmi2GetReal(c.slave.component, c.out_vrs, c.n_out, c.out_vals)
+            _check_finite(c, t0)
+    except SimulationError:
+        current.failed = True
+        raise
+    except Exception as err:
+        current.failed = True
+        raise SimulationError(_describe(current, call, t0, err, messages), result=result) from None
+    return order
 
 
 def _set_inputs(c: Component) -> None:
