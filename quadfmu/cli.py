@@ -127,12 +127,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     _add_simulate(sub)
     # light at import: the heavy imports happen in run()
     from quadfmu.studies import validate
+    from quadfmu.studies.campaign import command as campaign
     from quadfmu.studies.report import command as report
 
     report.add_arguments(sub.add_parser(
         "report", help="reproduce the seed's evaluation and go past it (Markdown, HTML, PNG, JSON)"))
     validate.add_arguments(sub.add_parser(
         "validate", help="check a third-party plant FMU against the contract and our plant"))
+    campaign.add_arguments(sub.add_parser(
+        "campaign", help="many runs on Dask from a TOML spec: a parquet table and a summary"))
     args = parser.parse_args(argv)
     try:
         if args.command == "simulate":
@@ -141,6 +144,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return report.run(args)
         if args.command == "validate":
             return validate.run(args)
+        if args.command == "campaign":
+            return campaign.run(args)
     except QuadFmuError as err:
         print(f"quadfmu {args.command}: error: {err}", file=sys.stderr)
         return 1

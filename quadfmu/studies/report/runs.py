@@ -107,8 +107,9 @@ def _metrics(result: Any, scenario: Scenario, failed: bool) -> dict[str, Any]:
     return metrics
 
 
-def simulate(ssp: Path, run: RunSpec, keep: bool) -> RunRecord:
-    """One run through the FMUs and the FMPy master."""
+def simulate(ssp: Path | None, run: RunSpec, keep: bool, session: Any = None) -> RunRecord:
+    """One run through the FMUs and the FMPy master, or through ``session`` (a
+    :class:`quadfmu.fmi.session.SystemSession`, which gives the same result bit for bit)."""
     from quadfmu.fmi.master import simulate_system
     from quadfmu.results import Result
 
@@ -116,9 +117,9 @@ def simulate(ssp: Path, run: RunSpec, keep: bool) -> RunRecord:
     error = None
     started = time.perf_counter()
     try:
-        result = simulate_system(ssp, step=run.step, algorithm=run.algorithm,
-                                 parameters=run.params(), record=RECORD_KEPT if keep else RECORD,
-                                 logger=messages.append)
+        kwargs = dict(step=run.step, algorithm=run.algorithm, parameters=run.params(),
+                      record=RECORD_KEPT if keep else RECORD, logger=messages.append)
+        result = session.run(**kwargs) if session is not None else simulate_system(ssp, **kwargs)
     except SimulationError as err:
         result = err.result if isinstance(err.result, Result) else None
         error = str(err).splitlines()[0]

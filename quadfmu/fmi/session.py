@@ -1,0 +1,204 @@
+"""A system kept loaded for many runs: read the SSP once, unpack once, instantiate once, and
+reuse the FMU instances through ``fmi2Reset`` and parameter setting.
+
+This is what a campaign worker or a parallel report worker holds. A run through a session
+gives the same result, bit for bit, as :func:`quadfmu.fmi.master.simulate_system` with the
+same arguments (``tests/system/test_session.py``).
+
+Why reuse: PythonFMU 0.7.0 re-executes the slave module on every ``fmi2Instantiate`` and keeps
+about 9 KB per cycle, and it double-frees on a second ``fmi2FreeInstance``. Its ``fmi2Reset``
+(``PySlaveInstance::Reset``) drops the Python slave object and builds a new one from the class
+it already holds: a fresh instance, as after ``fmi2Instantiate``, without reloading the module.
+Between runs the session calls ``fmi2Terminate`` then ``fmi2Reset`` (the standard's path back
+to the instantiated state), then sets the run's parameters and initializes as the master does.
+
+A run that fails leaves its instances in an unknown state (PythonFMU answers fmi2Fatal to a
+Python exception, after which only ``fmi2FreeInstance`` is allowed): the session frees them and
+instantiates afresh for the next run. It also renews them after ``renew_after`` runs, to bound
+whatever a model might accumulate.
+"""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+from quadfmu.fmi.instance import Component, Message, route_messages
+from quadfmu.fmi.master import (
+    _check_connections,
+    _check_contracts,
+    _loop,
+    _parameter_values,
+    _start,
+    _timing,
+    _wire,
+)
+from quadfmu.fmi.ssp import read_system
+from quadfmu.models.errors import ParameterError, QuadFmuError, SimulationError
+from quadfmu.results import Result
+
+ALGORITHMS = ("gauss-seidel", "jacobi")
+
+
+class SessionClosedError(QuadFmuError):
+    """A run was asked of a session already closed."""
+
+
+class SystemSession:
+    """The components of one SSP, loaded once and run many times (see the module docstring).
+
+    ``renew_after`` bounds how many runs one set of instances serves before it is freed and
+    instantiated again. Use as a context manager, or call :meth:`close`."""
+
+    def __init__(self, ssp: str | Path, plant_fmu: str | Path | None = None,
+                 renew_after: int = 500) -> None:
+        if renew_after < 1:
+            raise ParameterError(f"renew_after must be >= 1, got {renew_after!r}")
+        self.ssp = Path(ssp)
+        self.renew_after = renew_after
+        self.runs = 0
+        """Runs made by this session."""
+        self.instantiations = 0
+        """How many times the set of instances was (re)created."""
+        self._since_renewal = 0
+        self._live = False
+        self._closed = False
+        self.system = read_system(ssp, plant_fmu)
+        self.components: list[Component] = []
+        try:
+            for spec in self.system.components:
+                self.components.append(Component(spec, self.system.workdir))
+            self.by_name = {c.name: c for c in self.components}
+            _check_contracts(self.components)
+            self.consumers = _check_connections(self.system, self.by_name)
+        except BaseException:
+            self.close()
+            raise
+
+    def __enter__(self) -> SystemSession:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def parameter_names(self) -> dict[str, str]:
+        """Every settable ``component.name`` of the system and its type (Real, Integer, ...)."""
+        connected = {(b, bc) for _, _, b, bc in self.system.connections}
+        return {f"{c.name}.{v.name}": v.type for c in self.components for v in c.md.modelVariables
+                if v.causality == "parameter" and (c.name, v.name) not in connected}
+
+    def nominal_values(self) -> dict[str, str]:
+        """The value of every parameter before overrides, as text: the .ssv sets over the
+        model descriptions' start values."""
+        out = {}
+        for c in self.components:
+            for v in c.md.modelVariables:
+                if v.causality == "parameter" and v.start is not None:
+                    out[f"{c.name}.{v.name}"] = str(v.start)
+            for name, (_kind, text) in c.spec.parameters.items():
+                out[f"{c.name}.{name}"] = str(text)
+        return out
+
+    def output_names(self) -> list[str]:
+        """Every Real output ``component.name`` of the system."""
+        return [f"{c.name}.{v.name}" for c in self.components for v in c.md.modelVariables
+                if v.causality == "output" and v.type == "Real"]
+
+    def run(self, parameters: Mapping[str, Any] | None = None, stop_time: float | None = None,
+            step: float | None = None, algorithm: str = "gauss-seidel",
+            record: Iterable[str] | None = None, record_every: int = 1,
+            logger: Callable[[Message], None] | None = None,
+            start_time: float | None = None) -> Result:
+        """One run, with :func:`quadfmu.fmi.master.simulate_system`'s meaning of every argument
+        (messages go to ``logger``, or are dropped). Raises :class:`SimulationError` with the
+        rows recorded so far, as the master does."""
+        if self._closed:
+            raise SessionClosedError(f"the session of {self.ssp} is closed")
+        if algorithm not in ALGORITHMS:
+            raise ParameterError(f"algorithm must be gauss-seidel or jacobi, got {algorithm!r}")
+        if record_every < 1:
+            raise ParameterError(f"record_every must be >= 1, got {record_every!r}")
+        messages: list[Message] = []
+
+        def on_message(msg: Message) -> None:
+            messages.append(msg)
+            if logger is not None:
+                logger(msg)
+
+        components = self.components
+        result: Result | None = None
+        previous = route_messages(on_message)
+        try:
+            t0, stop, h, n_steps = _timing(self.system, self.ssp, start_time, stop_time, step)
+            recorded = _wire(self.system, components, self.by_name, self.consumers, record)
+            columns = ["time"] + [f"{c.name}.{c.out_names[i]}" for c, i in recorded]
+            result = Result(columns, meta={"engine": "fmpy", "algorithm": algorithm, "step": h,
+                                           "stop_time": stop, "ssp": str(self.ssp), "log": messages,
+                                           "session_run": self.runs})
+            values, skipped = _parameter_values(self.system, components, self.by_name, parameters)
+            result.meta["skipped_parameters"] = skipped
+            self._make_ready()
+            self.runs += 1
+            self._since_renewal += 1
+            order = _start(self.system, components, values, t0, messages, result, self._ready)
+            result.rows.append((t0,) + tuple(c.out_vals[i] for c, i in recorded))
+            _loop(order, recorded, result, t0, h, n_steps, algorithm == "jacobi", record_every,
+                  None, messages)
+        except SimulationError as err:
+            if err.result is None:
+                err.result = result
+            self._free()
+            raise
+        except BaseException:
+            # an interrupt or a bug mid-run: nothing says the instances are sound
+            self._free()
+            raise
+        finally:
+            route_messages(previous)
+        if self._since_renewal >= self.renew_after:
+            self._free()
+        return result
+
+    # -- the instances -------------------------------------------------------------------
+    def _make_ready(self) -> None:
+        """Before a run: back to the instantiated state (terminate, reset) or instantiate."""
+        if not self._live:
+            return
+        try:
+            for c in self.components:
+                if c.initialized:
+                    c.slave.terminate()
+                    c.initialized = False
+                c.slave.reset()
+        except Exception:  # a model that cannot reset: start from new instances instead
+            self._free()
+
+    def _ready(self, c: Component) -> None:
+        """``_start``'s hook: instantiate the first time (and after a renewal), else nothing:
+        :meth:`_make_ready` has reset the instance already."""
+        if not c.instantiated:
+            c.instantiate()
+            if all(x.instantiated for x in self.components):
+                self._live = True
+                self.instantiations += 1
+
+    def _free(self) -> None:
+        for c in self.components:
+            c.close()
+            c.initialized = False
+            c.failed = False
+            c.slave = None
+        self._live = False
+        self._since_renewal = 0
+
+    def close(self) -> None:
+        """Free the instances and remove what was unpacked. Idempotent."""
+        if self._closed:
+            return
+        self._closed = True
+        self._free()
+        for c in self.components:
+            shutil.rmtree(c.unzipdir, ignore_errors=True)
+        shutil.rmtree(self.system.workdir, ignore_errors=True)

@@ -1,0 +1,206 @@
+"""Runs on Dask distributed: the cluster, the system shipped to the workers, and the worker side.
+
+* :func:`cluster` starts a ``LocalCluster`` (one single-threaded process worker per core by
+  default: the FMUs hold the GIL, threads would not run them in parallel) or connects to an
+  existing scheduler (``--scheduler tcp://HOST:PORT`` or ``DASK_SCHEDULER_ADDRESS``).
+* The ``.ssp`` travels as bytes: :func:`ship` scatters them to every worker once, and each
+  worker unpacks them into its own temporary folder, keyed by their SHA-256. No shared
+  filesystem is assumed; a worker needs quadfmu installed, nothing else.
+* Each worker process keeps one :class:`~quadfmu.fmi.session.SystemSession` per system and
+  reuses its FMU instances through ``fmi2Reset`` (renewed after a bound, and after a failure).
+* A run that fails is returned as a record with its error. A worker that dies takes its
+  running task with it: the scheduler gives the task to another worker (up to Dask's
+  ``allowed-failures``), and the task's own ``retries`` cover an error outside the run.
+
+:class:`DaskExecutor` is the report's executor (``quadfmu.studies.report.runs.Executor``) on
+the same machinery.
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import hashlib
+import logging
+import os
+import shutil
+import tempfile
+import time
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from quadfmu.models.errors import QuadFmuError
+
+RETRIES = 2
+"""Dask retries of a task whose worker raised outside the run (a run's own failure is a result)."""
+
+
+class ClusterError(QuadFmuError):
+    """The Dask cluster could not be started or reached."""
+
+
+@contextlib.contextmanager
+def cluster(workers: int | None = None, scheduler: str | None = None) -> Iterator[Any]:
+    """A ``distributed.Client``: to ``scheduler`` (or ``DASK_SCHEDULER_ADDRESS``) if given,
+    else to a new LocalCluster of ``workers`` single-threaded process workers (default: one
+    per core). The LocalCluster is closed on exit; an existing cluster is left running."""
+    from distributed import Client, LocalCluster
+
+    address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
+    if address is not None and workers is not None:
+        raise ClusterError("give --workers or --scheduler, not both (an existing cluster has its workers)")
+    if address is not None:
+        try:
+            client = Client(address, timeout=20)
+        except (OSError, TimeoutError) as err:
+            raise ClusterError(f"cannot reach the Dask scheduler at {address}: {err}") from None
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    n = workers if workers is not None else (os.cpu_count() or 1)
+    if n < 1:
+        raise ClusterError(f"--workers must be at least 1, got {n}")
+    local = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                         silence_logs=logging.ERROR, scheduler_port=0, host="127.0.0.1")
+    client = Client(local)
+    try:
+        yield client
+    finally:
+        client.close()
+        local.close()
+
+
+def ship(client: Any, ssp: Path) -> tuple[Any, str]:
+    """Scatter the system's bytes to every worker; returns (future, sha256)."""
+    data = Path(ssp).read_bytes()
+    digest = hashlib.sha256(data).hexdigest()
+    future = client.scatter(data, broadcast=True, hash=False)
+    return future, digest
+
+
+# -- worker side -------------------------------------------------------------------------
+_SESSIONS: dict[tuple[str, int], Any] = {}
+_UNPACKED: dict[str, Path] = {}
+
+
+def _close_sessions() -> None:
+    for session in list(_SESSIONS.values()):
+        with contextlib.suppress(Exception):
+            session.close()
+    _SESSIONS.clear()
+    for folder in _UNPACKED.values():
+        shutil.rmtree(folder, ignore_errors=True)
+    _UNPACKED.clear()
+
+
+atexit.register(_close_sessions)
+
+
+def worker_session(ssp_bytes: bytes, digest: str, renew_after: int = 500) -> Any:
+    """This process's session of the system with these bytes (unpacked and loaded once)."""
+    from quadfmu.fmi.session import SystemSession
+
+    key = (digest, renew_after)
+    session = _SESSIONS.get(key)
+    if session is None:
+        folder = _UNPACKED.get(digest)
+        if folder is None:
+            folder = Path(tempfile.mkdtemp(prefix=f"quadfmu_worker_{digest[:12]}_"))
+            (folder / "system.ssp").write_bytes(ssp_bytes)
+            _UNPACKED[digest] = folder
+        session = _SESSIONS[key] = SystemSession(folder / "system.ssp", renew_after=renew_after)
+    return session
+
+
+@dataclass(frozen=True)
+class Task:
+    """What a worker needs for one campaign run."""
+
+    run: int
+    overrides: dict[str, Any]
+    """Every component parameter set for the run (fixed and varied)."""
+    stop_time: float | None
+    step: float | None
+    algorithm: str
+    record: tuple[str, ...]
+    attitude: bool
+    extra_metrics: tuple[tuple[str, str, str, float], ...] = ()
+    trajectory: tuple[tuple[str, ...], int] | None = None
+    renew_after: int = 500
+
+
+def run_campaign_task(ssp_bytes: bytes, digest: str, task: Task) -> dict[str, Any]:
+    """One campaign run on a worker: its metrics, error, wall time (and trajectory)."""
+    from quadfmu.models.errors import SimulationError
+    from quadfmu.results import Result
+    from quadfmu.studies.campaign.metrics import ATTITUDE_METRICS, attitude_metrics, extra_metric
+
+    session = worker_session(ssp_bytes, digest, task.renew_after)
+    error = None
+    result = None
+    started = time.perf_counter()
+    try:
+        result = session.run(task.overrides, stop_time=task.stop_time, step=task.step,
+                             algorithm=task.algorithm, record=task.record)
+    except SimulationError as err:
+        result = err.result if isinstance(err.result, Result) else None
+        error = str(err).splitlines()[0]
+    except QuadFmuError as err:
+        error = str(err).splitlines()[0]
+    wall = time.perf_counter() - started
+    out: dict[str, Any] = {"run": task.run, "error": error, "wall_s": wall}
+    if task.attitude:
+        try:
+            metrics, diverged = attitude_metrics(result, task.overrides)
+        except QuadFmuError as err:
+            metrics, diverged = {k: float("nan") for k in ATTITUDE_METRICS}, True
+            error = out["error"] = error or str(err).splitlines()[0]
+        out.update(metrics)
+        out["diverged"] = diverged or error is not None
+    for name, signal, stat, after in task.extra_metrics:
+        out[name] = extra_metric(result, signal, stat, after)
+    if task.trajectory is not None and result is not None and len(result):
+        signals, every = task.trajectory
+        picked = result.select(signals)
+        out["trajectory"] = {n: picked.array(n)[::every] for n in picked.names}
+    return out
+
+
+def run_report_task(ssp_bytes: bytes, digest: str, spec: Any) -> Any:
+    """One report run on a worker (``quadfmu.studies.report.runs.simulate`` over the session)."""
+    from quadfmu.studies.report.runs import simulate
+
+    return simulate(None, spec, keep=spec.keep, session=worker_session(ssp_bytes, digest))
+
+
+class DaskExecutor:
+    """The report's executor on Dask: every spec a task, records yielded as they finish."""
+
+    def __init__(self, ssp: Path, workers: int | None = None, scheduler: str | None = None) -> None:
+        self.ssp = Path(ssp)
+        self.workers = workers
+        self.scheduler = scheduler
+
+    def run(self, specs: Sequence[Any]) -> Iterator[tuple[int, Any]]:
+        from distributed import as_completed
+
+        with cluster(self.workers, self.scheduler) as client:
+            data, digest = ship(client, self.ssp)
+            futures = {client.submit(run_report_task, data, digest, s, key=f"report-{digest[:8]}-{i}",
+                                     retries=RETRIES, pure=False): i for i, s in enumerate(specs)}
+            for future in as_completed(futures):
+                yield futures[future], future.result()
+
+
+def worker_count(client: Any) -> int:
+    """Workers the scheduler knows now."""
+    return len(client.scheduler_info().get("workers", {}))
+
+
+def parameters_text(values: Mapping[str, Any]) -> str:
+    """``a=1, b=2`` for messages."""
+    return ", ".join(f"{k}={v!r}" for k, v in values.items())
