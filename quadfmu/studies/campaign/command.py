@@ -89,8 +89,9 @@ def reference_key(step: float | None, algorithm: str) -> str:
 
 def run_campaign(spec: CampaignSpec, out: Path, workers: int | None = None, scheduler: str | None = None,
                  resume: bool = False, stream: Any = None,
-                 log: Callable[[str], None] | None = None) -> Outcome:
-    """Run (or finish) a campaign into ``out``; see the module docstring."""
+                 log: Callable[[str], None] | None = None, client: Any = None) -> Outcome:
+    """Run (or finish) a campaign into ``out``; see the module docstring. ``client``: an
+    open ``distributed.Client`` to use instead of ``workers`` or ``scheduler``."""
     from distributed import as_completed
 
     from quadfmu.studies.campaign.metrics import status_of
@@ -113,7 +114,7 @@ def run_campaign(spec: CampaignSpec, out: Path, workers: int | None = None, sche
     interrupted = False
     failed = 0
     try:
-        with cluster(workers, scheduler) as client:
+        with cluster(workers, scheduler, client) as client:
             data, sha = ship(client, spec.system)
             log(f"  Dask: {len(client.scheduler_info().get('workers', {}))} worker(s) at "
                 f"{client.scheduler.address}")

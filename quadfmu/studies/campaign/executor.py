@@ -26,7 +26,7 @@ import os
 import shutil
 import tempfile
 import time
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -42,12 +42,16 @@ class ClusterError(QuadFmuError):
 
 
 @contextlib.contextmanager
-def cluster(workers: int | None = None, scheduler: str | None = None) -> Iterator[Any]:
-    """A ``distributed.Client``: to ``scheduler`` (or ``DASK_SCHEDULER_ADDRESS``) if given,
-    else to a new LocalCluster of ``workers`` single-threaded process workers (default: one
-    per core). The LocalCluster is closed on exit; an existing cluster is left running."""
+def cluster(workers: int | None = None, scheduler: str | None = None, client: Any = None) -> Iterator[Any]:
+    """A ``distributed.Client``: ``client`` if given (left open), else one to ``scheduler`` (or
+    ``DASK_SCHEDULER_ADDRESS``), else to a new LocalCluster of ``workers`` single-threaded
+    process workers (default: one per core). The LocalCluster is closed on exit; an existing
+    cluster is left running."""
     from distributed import Client, LocalCluster
 
+    if client is not None:
+        yield client
+        return
     address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
     if address is not None and workers is not None:
         raise ClusterError("give --workers or --scheduler, not both (an existing cluster has its workers)")
@@ -64,7 +68,7 @@ def cluster(workers: int | None = None, scheduler: str | None = None) -> Iterato
     n = workers if workers is not None else (os.cpu_count() or 1)
     if n < 1:
         raise ClusterError(f"--workers must be at least 1, got {n}")
-    local = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+    local = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                          silence_logs=logging.ERROR, scheduler_port=0, host="127.0.0.1")
     client = Client(local)
     try:
@@ -180,27 +184,19 @@ def run_report_task(ssp_bytes: bytes, digest: str, spec: Any) -> Any:
 class DaskExecutor:
     """The report's executor on Dask: every spec a task, records yielded as they finish."""
 
-    def __init__(self, ssp: Path, workers: int | None = None, scheduler: str | None = None) -> None:
+    def __init__(self, ssp: Path, workers: int | None = None, scheduler: str | None = None,
+                 client: Any = None) -> None:
         self.ssp = Path(ssp)
         self.workers = workers
         self.scheduler = scheduler
+        self.client = client
 
     def run(self, specs: Sequence[Any]) -> Iterator[tuple[int, Any]]:
         from distributed import as_completed
 
-        with cluster(self.workers, self.scheduler) as client:
+        with cluster(self.workers, self.scheduler, self.client) as client:
             data, digest = ship(client, self.ssp)
             futures = {client.submit(run_report_task, data, digest, s, key=f"report-{digest[:8]}-{i}",
                                      retries=RETRIES, pure=False): i for i, s in enumerate(specs)}
             for future in as_completed(futures):
                 yield futures[future], future.result()
-
-
-def worker_count(client: Any) -> int:
-    """Workers the scheduler knows now."""
-    return len(client.scheduler_info().get("workers", {}))
-
-
-def parameters_text(values: Mapping[str, Any]) -> str:
-    """``a=1, b=2`` for messages."""
-    return ", ".join(f"{k}={v!r}" for k, v in values.items())

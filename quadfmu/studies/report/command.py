@@ -27,7 +27,7 @@ from quadfmu.studies.report.plan import (
     all_specs,
     make_plan,
 )
-from quadfmu.studies.report.runs import Runner, SerialExecutor
+from quadfmu.studies.report.runs import Executor, Runner, SerialExecutor
 from quadfmu.studies.report.sections import (
     Context,
     section_ablation,
@@ -136,6 +136,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quick", action="store_true", help="coarser sweeps (about a minute)")
     parser.add_argument("--ssp", default=None, metavar="SSP",
                         help="run this system instead of building the FMUs and the SSP afresh")
+    parser.add_argument("--workers", type=int, default=None, metavar="N",
+                        help="run on N local Dask process workers (default: one per core)")
+    parser.add_argument("--serial", action="store_true",
+                        help="run one run after another in this process (for debugging)")
     parser.add_argument("--headline", default=None, metavar="FILE",
                         help="also write a README snippet (headline figure and ablation table), with "
                              "links relative to the current directory")
@@ -149,7 +153,15 @@ def run(args: argparse.Namespace) -> int:
     print(f"quadfmu report: {'quick' if plan.quick else 'full'} plan, {len(specs)} experiments "
           f"into {out}", flush=True)
     with system(args.ssp, lambda text: print(text, flush=True)) as ssp:
-        runs = Runner(SerialExecutor(ssp))
+        if args.serial and args.workers is not None:
+            raise QuadFmuError("give --serial or --workers, not both")
+        if args.serial:
+            executor: Executor = SerialExecutor(ssp)
+        else:
+            from quadfmu.studies.campaign.executor import DaskExecutor
+
+            executor = DaskExecutor(ssp, workers=args.workers)
+        runs = Runner(executor)
         runs.run_all(specs)
     cross = cross_check(runs)
     figdir = clean(out)
