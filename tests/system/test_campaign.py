@@ -24,6 +24,7 @@ from quadfmu.studies.campaign.command import run_campaign
 from quadfmu.studies.campaign.spec import CampaignSpecError, load, parse
 
 BIN = Path(sys.executable).parent
+ONE = '[parameters]\n"plant.m" = { values = [4.0] }\n'
 UNCERTAIN = """
 [campaign]
 system = "{ssp}"
@@ -47,8 +48,10 @@ def write_spec(folder: Path, text: str, name: str = "spec.toml") -> Path:
     return path
 
 
-def table_without_wall(path: Path):
-    return pq.read_table(path).drop(["wall_s"])
+def same_table(a: Path, b: Path) -> bool:
+    """The runs.parquet of two campaigns agree in every column but the wall time, bit for bit."""
+    tables = [pq.read_table(x / "runs.parquet").drop(["wall_s"]) for x in (a, b)]
+    return tables[0].equals(tables[1])
 
 
 @pytest.fixture(scope="module")
@@ -71,9 +74,11 @@ def uncertain(built, tmp_path_factory, clients):
 
 # -- the spec --------------------------------------------------------------------------
 @pytest.mark.parametrize(("entry", "message"), [
-    ('"plant.nope" = { dist = "uniform", low = 1, high = 2 }', r'"plant.nope"\]?.*not a parameter.*plant has'),
+    ('"plant.nope" = { dist = "uniform", low = 1, high = 2 }',
+     r'"plant.nope"\]?.*not a parameter.*plant has'),
     ('"plant.Iy" = { dist = "gamma", low = 1, high = 2 }', r'\[parameters\] "plant.Iy": dist must be one of'),
-    ('"plant.Iy" = { dist = "uniform", low = 0.3, high = 0.2 }', r'"plant.Iy": high .* must exceed low.*empty'),
+    ('"plant.Iy" = { dist = "uniform", low = 0.3, high = 0.2 }',
+     r'"plant.Iy": high .* must exceed low.*empty'),
     ('"plant.Iy" = { values = [] }', r'"plant.Iy": values must be a non-empty list'),
     ('"plant.Iy" = { dist = "normal", mean = 0.2 }', r'"plant.Iy": normal needs std'),
     ('"plant.m" = { values = [4.0, -1.0] }', r'"plant.m": -1.0 is outside the parameter.s domain'),
@@ -89,16 +94,16 @@ def test_bad_parameters_are_refused_before_anything_runs_naming_the_field(built,
 
 @pytest.mark.parametrize(("text", "message"), [
     ('[campaign]\nsampler = "mc"\n', r"\[campaign\] sampler: must be one of"),
-    ('[campaign]\nruns = 0\n[parameters]\n"plant.m" = { values = [4.0] }\n', r"\[campaign\] runs: must be at least 1"),
+    ('[campaign]\nruns = 0\n' + ONE, r"\[campaign\] runs: must be at least 1"),
     ('[campaign]\nruns = 4\n', r"\[parameters\]: is empty"),
     ('[campaign]\nrunz = 4\n', r"\[campaign\]: unknown field\(s\) runz"),
     ('[campaign]\nsampler = "grid"\n[parameters]\n"plant.m" = { dist = "uniform", low = 4, high = 5 }\n',
      r'"plant.m": a grid axis needs values'),
     ('[campaign]\nsampler = "saltelli"\nruns = 6\n[parameters]\n"plant.m" = { dist = "uniform", low = 4, '
      'high = 5 }\n"plant.Iy" = { dist = "uniform", low = 0.1, high = 0.2 }\n', r"power of 2"),
-    ('[campaign]\nruns = 4\n[parameters]\n"plant.m" = { values = [4.0] }\n[specs]\nrms_e_thta = { max = 1 }\n',
+    ('[campaign]\nruns = 4\n' + ONE + '[specs]\nrms_e_thta = { max = 1 }\n',
      r'\[specs\] "rms_e_thta": no such metric'),
-    ('[campaign]\nruns = 4\n[parameters]\n"plant.m" = { values = [4.0] }\n[metrics]\nx = { signal = "plant.nope" }\n',
+    ('[campaign]\nruns = 4\n' + ONE + '[metrics]\nx = { signal = "plant.nope" }\n',
      r'\[metrics\] "x": signal .plant.nope. is not a Real output'),
 ])
 def test_bad_campaign_fields_are_refused_naming_them(built, tmp_path, text, message):
@@ -141,13 +146,16 @@ def test_lhs_sobol_grid_and_saltelli_designs(built, tmp_path):
         assert all(0.1 <= p.values["plant.Iy"] <= 0.3 and 4.0 <= p.values["plant.m"] <= 5.0 for p in points)
         assert [p.values for p in samplers.design(spec)] == [p.values for p in points]
     lhs = load(write_spec(tmp_path, base + 'sampler = "lhs"\nruns = 8\n' + params))
-    strata = sorted(int(8 * math.log(p.values["plant.Iy"] / 0.1) / math.log(3.0)) for p in samplers.design(lhs))
+    iy = [p.values["plant.Iy"] for p in samplers.design(lhs)]
+    strata = sorted(int(8 * math.log(x / 0.1) / math.log(3.0)) for x in iy)
     assert strata == list(range(8))  # one point per stratum: a Latin hypercube
     salt = load(write_spec(tmp_path, base + 'sampler = "saltelli"\nruns = 8\n' + params))
     assert len(samplers.design(salt)) == samplers.total_runs(salt) == 8 * 4
-    grid = load(write_spec(tmp_path, base + 'sampler = "grid"\n[parameters]\n"controller.rho" = { values = [5.0, '
-                           '10.0] }\n"controller.epsilon" = { dist = "log-uniform", low = 1e-4, high = 1e-2, '
-                           'points = 3 }\n"algorithm" = { values = ["gauss-seidel", "jacobi"] }\n'))
+    grid = load(write_spec(tmp_path, base + 'sampler = "grid"\n[parameters]\n'
+                           '"controller.rho" = { values = [5.0, 10.0] }\n'
+                           '"controller.epsilon" = { dist = "log-uniform", low = 1e-4, high = 1e-2, '
+                           'points = 3 }\n'
+                           '"algorithm" = { values = ["gauss-seidel", "jacobi"] }\n'))
     points = samplers.design(grid)
     assert grid.runs == len(points) == 12
     assert points[0].values == {"controller.rho": 5.0, "controller.epsilon": pytest.approx(1e-4),
@@ -168,7 +176,7 @@ def test_the_table_has_its_columns_and_is_the_same_with_one_worker_and_two(uncer
     assert (base / "two" / "report.md").is_file()
     one = run_campaign(load(spec_path), base / "one", client=clients[1], log=lambda _: None)
     assert one.ran == 16
-    assert table_without_wall(base / "one" / "runs.parquet").equals(table_without_wall(base / "two" / "runs.parquet"))
+    assert same_table(base / "one", base / "two")
 
 
 def test_a_row_equals_a_quadfmu_simulate_run_of_its_parameters(uncertain, built, tmp_path):
@@ -194,7 +202,8 @@ def test_an_interrupted_campaign_keeps_its_runs_and_resume_runs_only_the_rest(un
     out = base / "interrupted"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen([str(BIN / "quadfmu"), "campaign", str(spec_path), "--workers", "1",
-                             "--output-dir", str(out)], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+                             "--output-dir", str(out)],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
         deadline = time.monotonic() + 120
         while not list((out / "runs").glob("part-*.parquet")):
@@ -216,7 +225,7 @@ def test_an_interrupted_campaign_keeps_its_runs_and_resume_runs_only_the_rest(un
         run_campaign(load(spec_path), out, client=clients[2], log=lambda _: None)
     resumed = run_campaign(load(spec_path), out, resume=True, client=clients[2], log=lambda _: None)
     assert resumed.ran == 16 - kept.num_rows and resumed.skipped == kept.num_rows
-    assert table_without_wall(out / "runs.parquet").equals(table_without_wall(base / "two" / "runs.parquet"))
+    assert same_table(out, base / "two")
 
 
 def test_a_resume_refuses_another_spec(uncertain, tmp_path, clients):
@@ -231,7 +240,8 @@ def test_a_resume_refuses_another_spec(uncertain, tmp_path, clients):
 def test_a_failing_run_is_recorded_with_its_error_and_the_campaign_goes_on(built, tmp_path, clients):
     # a normal mass of mean 1 kg and std 3 kg draws negative masses: the plant refuses them
     spec = load(write_spec(tmp_path, f'[campaign]\nsystem = "{built.ssp}"\nruns = 8\nseed = 2\n'
-                           'stop_time = 0.2\n[parameters]\n"plant.m" = { dist = "normal", mean = 1.0, std = 3.0 }\n'))
+                           'stop_time = 0.2\n[parameters]\n'
+                           '"plant.m" = { dist = "normal", mean = 1.0, std = 3.0 }\n'))
     outcome = run_campaign(spec, tmp_path / "out", client=clients[2], log=lambda _: None)
     rows = outcome.table.to_pylist()
     assert len(rows) == 8
@@ -249,13 +259,15 @@ def test_a_failing_run_is_recorded_with_its_error_and_the_campaign_goes_on(built
 def test_saltelli_gives_sobol_indices_and_a_grid_gives_a_status_map(built, tmp_path, clients):
     salt = load(write_spec(tmp_path, f'[campaign]\nsystem = "{built.ssp}"\nsampler = "saltelli"\nruns = 4\n'
                            'seed = 5\nstop_time = 1.3\n[parameters]\n"plant.Iy" = { dist = "uniform", '
-                           'relative = 0.3 }\n"plant.Kmy" = { dist = "uniform", relative = 0.3 }\n', "salt.toml"))
+                           'relative = 0.3 }\n"plant.Kmy" = { dist = "uniform", relative = 0.3 }\n',
+                           "salt.toml"))
     outcome = run_campaign(salt, tmp_path / "salt", client=clients[2], log=lambda _: None)
     assert outcome.table.num_rows == 16
     report = (tmp_path / "salt" / "report.md").read_text()
     assert "## Sobol indices" in report and "`plant.Kmy`" in report
     assert (tmp_path / "salt" / "figures" / "sobol.png").is_file()
-    grid = load(write_spec(tmp_path, f'[campaign]\nsystem = "{built.ssp}"\nsampler = "grid"\nstop_time = 1.2\n'
+    grid = load(write_spec(tmp_path, f'[campaign]\nsystem = "{built.ssp}"\nsampler = "grid"\n'
+                           'stop_time = 1.2\n'
                            '[parameters]\n"controller.rho" = { values = [20.0, 400.0] }\n'
                            '"controller.epsilon" = { values = [0.002, 0.0002] }\n'
                            '"algorithm" = { values = ["gauss-seidel", "jacobi"] }\n'
@@ -305,9 +317,10 @@ def tcp_cluster(tmp_path):
             assert time.monotonic() < deadline, "the scheduler did not start"
             time.sleep(0.1)
         for _ in range(2):
-            procs.append(subprocess.Popen([str(BIN / "dask"), "worker", "--scheduler-file", str(scheduler_file),
-                                           "--nthreads", "1", "--nworkers", "1", "--host", "127.0.0.1",
-                                           "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+            procs.append(subprocess.Popen(
+                [str(BIN / "dask"), "worker", "--scheduler-file", str(scheduler_file), "--nthreads", "1",
+                 "--nworkers", "1", "--host", "127.0.0.1", "--no-dashboard"],
+                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         import json
 
         from distributed import Client
@@ -332,4 +345,4 @@ def test_a_campaign_on_a_separately_started_cluster_gives_the_same_table(uncerta
     spec_path, base, _ = uncertain
     outcome = run_campaign(load(spec_path), base / "tcp", scheduler=tcp_cluster, log=lambda _: None)
     assert outcome.ran == 16
-    assert table_without_wall(base / "tcp" / "runs.parquet").equals(table_without_wall(base / "two" / "runs.parquet"))
+    assert same_table(base / "tcp", base / "two")

@@ -297,8 +297,9 @@ def parse(raw: Mapping[str, Any], path: Path, system: str | Path | None = None) 
         if not isinstance(m, Mapping):
             raise _err(path, where, 'must be a table like { signal = "plant.x", stat = "max_abs" }')
         if set(m) - {"signal", "stat", "after"}:
-            raise _err(path, where, f"unknown field(s) {', '.join(sorted(set(m) - {'signal', 'stat', 'after'}))}")
-        if mname in ATTITUDE_METRICS or mname in ("run", "seed", "status", "error", "wall_s") or mname in params_raw:
+            unknown_fields = ", ".join(sorted(set(m) - {"signal", "stat", "after"}))
+            raise _err(path, where, f"unknown field(s) {unknown_fields}")
+        if mname in ATTITUDE_METRICS or mname in ("run", "seed", "status", "error", "wall_s", *params_raw):
             raise _err(path, where, "this name is taken by a column of the table")
         signal, stat = m.get("signal"), m.get("stat", "max_abs")
         if signal not in outputs:
@@ -323,7 +324,8 @@ def parse(raw: Mapping[str, Any], path: Path, system: str | Path | None = None) 
             where = f'[specs] "{metric}"'
             if metric not in metric_names:
                 raise _err(path, where, f"no such metric; metrics: {', '.join(metric_names)}")
-            if not isinstance(s, Mapping) or not ({"max", "min"} & set(s)) or set(s) - {"max", "min", "label"}:
+            if (not isinstance(s, Mapping) or not ({"max", "min"} & set(s))
+                    or set(s) - {"max", "min", "label"}):
                 raise _err(path, where, "must be a table with max and/or min (and an optional label)")
             lo = None if "min" not in s else _number(path, f"{where} min", s["min"])
             hi = None if "max" not in s else _number(path, f"{where} max", s["max"])
@@ -346,7 +348,8 @@ def parse(raw: Mapping[str, Any], path: Path, system: str | Path | None = None) 
                                    or metric_names[:1]))
     for m in sobol_metrics:
         if m not in metric_names:
-            raise _err(path, "[campaign] sobol_metrics", f"{m!r} is not a metric; metrics: {', '.join(metric_names)}")
+            raise _err(path, "[campaign] sobol_metrics",
+                       f"{m!r} is not a metric; metrics: {', '.join(metric_names)}")
     status_map = camp.get("status_map")
     if status_map is not None:
         if (not isinstance(status_map, list) or len(status_map) != 2
@@ -389,7 +392,8 @@ def _parameter(path: Path, where: str, name: str, kind: str, entry: Any, nominal
                    "or { values = [...] }")
     extra = sorted(set(entry) - _DIST_KEYS)
     if extra:
-        raise _err(path, where, f"unknown field(s) {', '.join(extra)}; known: {', '.join(sorted(_DIST_KEYS))}")
+        raise _err(path, where,
+                   f"unknown field(s) {', '.join(extra)}; known: {', '.join(sorted(_DIST_KEYS))}")
     if "values" in entry:
         if "dist" in entry:
             raise _err(path, where, "give either values or dist, not both")
@@ -412,7 +416,8 @@ def _parameter(path: Path, where: str, name: str, kind: str, entry: Any, nominal
         raise _err(path, where, 'the algorithm takes values = ["gauss-seidel", "jacobi"]')
     dist = entry.get("dist")
     if dist not in DISTRIBUTIONS:
-        raise _err(path, where, f"dist must be one of {', '.join(DISTRIBUTIONS)} (or give values), got {dist!r}")
+        raise _err(path, where,
+                   f"dist must be one of {', '.join(DISTRIBUTIONS)} (or give values), got {dist!r}")
     if kind == "Boolean":
         raise _err(path, where, "a Boolean parameter takes values = [true, false]")
     allowed = {"uniform": {"low", "high", "relative", "points"}, "log-uniform": {"low", "high", "points"},
@@ -420,7 +425,8 @@ def _parameter(path: Path, where: str, name: str, kind: str, entry: Any, nominal
                "integers": {"low", "high"}}[dist] | {"dist"}
     extra = sorted(set(entry) - allowed)
     if extra:
-        raise _err(path, where, f"{dist} takes {', '.join(sorted(allowed - {'dist'}))}; not {', '.join(extra)}")
+        raise _err(path, where,
+                   f"{dist} takes {', '.join(sorted(allowed - {'dist'}))}; not {', '.join(extra)}")
     if kind in ("Integer", "Enumeration") and dist != "integers" and sampler != "grid":
         raise _err(path, where, f"is an Integer parameter: use dist = \"integers\" or values, not {dist}")
     if dist == "integers" and kind not in ("Integer", "Enumeration"):

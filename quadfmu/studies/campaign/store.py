@@ -121,7 +121,8 @@ class RunStore:
         return table.take([first[r] for r in order])
 
     def done(self) -> set[int]:
-        return {int(r) for f in self._files() for r in pq.read_table(f, columns=["run"]).column("run").to_pylist()}
+        return {int(r) for f in self._files()
+                for r in pq.read_table(f, columns=["run"]).column("run").to_pylist()}
 
     # -- writing -------------------------------------------------------------------------
     def add(self, row: Mapping[str, Any]) -> None:

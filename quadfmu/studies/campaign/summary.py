@@ -114,9 +114,11 @@ def write_summary(spec: CampaignSpec, out: Path, table: Any, meta: Mapping[str, 
         old.unlink()
     import pyarrow as pa
 
-    columns = {name: np.asarray(table.column(name).to_pylist(),
-                                dtype=float if pa.types.is_floating(table.schema.field(name).type) else object)
-               for name in table.column_names}
+    def as_array(name: str) -> np.ndarray:
+        floating = pa.types.is_floating(table.schema.field(name).type)
+        return np.asarray(table.column(name).to_pylist(), dtype=float if floating else object)
+
+    columns = {name: as_array(name) for name in table.column_names}
     metrics = metric_columns(spec)
     doc = Doc()
     doc.heading(1, f"Campaign: {spec.name}")
@@ -197,10 +199,13 @@ def write_summary(spec: CampaignSpec, out: Path, table: Any, meta: Mapping[str, 
         x = np.asarray(columns[m], dtype=float)
         if not np.any(np.isfinite(x)):
             continue
-        doc.figure(_fig_scatter(figdir, spec, columns, m), f"`{m}` against each parameter, coloured by status.")
-    doc.table(("file", "what"), [["`runs.parquet`", "one row per run: run, seed, parameters, metrics, status, "
-                                  "error, wall_s"], ["`campaign.json`", "the spec's digest and the reference runs"],
-                                 ["`spec.toml`", "the spec as run"]])
+        doc.figure(_fig_scatter(figdir, spec, columns, m),
+                   f"`{m}` against each parameter, coloured by status.")
+    doc.heading(2, "Files")
+    doc.table(("file", "what"),
+              [["`runs.parquet`", "one row per run: run, seed, parameters, metrics, status, error, wall_s"],
+               ["`campaign.json`", "the spec's digest and the reference runs"],
+               ["`spec.toml`", "the spec as run"]])
     path = out / "report.md"
     path.write_text(doc.markdown())
     return path
