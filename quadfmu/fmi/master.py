@@ -59,10 +59,7 @@ def simulate_system(ssp: str | Path, stop_time: float | None = None, step: float
     sets. ``record`` selects columns (``plant.theta``, ...; default: every Real output).
     ``logger`` receives every FMU message (default: warnings and errors go to stderr).
     Time is ``start_time + k * step``; both default to the SSD's DefaultExperiment."""
-    if algorithm not in ("gauss-seidel", "jacobi"):
-        raise ParameterError(f"algorithm must be gauss-seidel or jacobi, got {algorithm!r}")
-    if record_every < 1:
-        raise ParameterError(f"record_every must be >= 1, got {record_every!r}")
+    _check_request(algorithm, record_every)
     messages: list[Message] = []
 
     def on_message(msg: Message) -> None:
@@ -108,6 +105,13 @@ def simulate_system(ssp: str | Path, stop_time: float | None = None, step: float
             shutil.rmtree(c.unzipdir, ignore_errors=True)
         shutil.rmtree(system.workdir, ignore_errors=True)
     return result
+
+
+def _check_request(algorithm: str, record_every: int) -> None:
+    if algorithm not in ("gauss-seidel", "jacobi"):
+        raise ParameterError(f"algorithm must be gauss-seidel or jacobi, got {algorithm!r}")
+    if record_every < 1:
+        raise ParameterError(f"record_every must be >= 1, got {record_every!r}")
 
 
 def _timing(system: SystemSpec, ssp: str | Path, start_time: float | None, stop_time: float | None,

@@ -29,6 +29,7 @@ from quadfmu.fmi.instance import Component, Message, route_messages
 from quadfmu.fmi.master import (
     _check_connections,
     _check_contracts,
+    _check_request,
     _loop,
     _parameter_values,
     _start,
@@ -38,8 +39,6 @@ from quadfmu.fmi.master import (
 from quadfmu.fmi.ssp import read_system
 from quadfmu.models.errors import ParameterError, QuadFmuError, SimulationError
 from quadfmu.results import Result
-
-ALGORITHMS = ("gauss-seidel", "jacobi")
 
 
 class SessionClosedError(QuadFmuError):
@@ -116,10 +115,7 @@ class SystemSession:
         rows recorded so far, as the master does."""
         if self._closed:
             raise SessionClosedError(f"the session of {self.ssp} is closed")
-        if algorithm not in ALGORITHMS:
-            raise ParameterError(f"algorithm must be gauss-seidel or jacobi, got {algorithm!r}")
-        if record_every < 1:
-            raise ParameterError(f"record_every must be >= 1, got {record_every!r}")
+        _check_request(algorithm, record_every)
         messages: list[Message] = []
 
         def on_message(msg: Message) -> None:
