@@ -303,6 +303,33 @@ def test_the_report_executor_on_dask_gives_the_serial_records(built, clients):
     assert all(np.array_equal(serial[0].signals[k], parallel[0].signals[k]) for k in serial[0].signals)
 
 
+def test_a_lost_worker_s_runs_are_redone(uncertain, clients):
+    import threading
+
+    spec_path, base, _ = uncertain
+    client = clients[2]
+    victim = next(iter(client.run(os.getpid).values()))
+    out = base / "lost"
+    killed = {}
+
+    def kill_once_runs_are_under_way() -> None:
+        deadline = time.monotonic() + 120
+        while not list((out / "runs").glob("part-*.parquet")) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        killed["rows_done"] = sum(pq.read_table(f).num_rows for f in (out / "runs").glob("part-*.parquet"))
+        os.kill(victim, signal.SIGKILL)
+
+    killer = threading.Thread(target=kill_once_runs_are_under_way)
+    killer.start()
+    outcome = run_campaign(load(spec_path), out, client=client, log=lambda _: None)
+    killer.join()
+    assert killed["rows_done"] < 16  # the worker died mid-campaign
+    assert victim not in client.run(os.getpid).values()
+    assert outcome.table.num_rows == 16
+    assert set(outcome.table.column("status").to_pylist()) != {"failed"}
+    assert same_table(out, base / "two")
+
+
 # -- a cluster started apart -------------------------------------------------------------
 @pytest.fixture
 def tcp_cluster(tmp_path):
