@@ -7,7 +7,9 @@ what it exposes.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
@@ -46,12 +48,26 @@ class Metrics:
         return asdict(self)
 
 
+_REFERENCES: dict[tuple[Any, ...], np.ndarray] = {}
+"""Recent references by segment and time grid: runs of one campaign or report share them."""
+
+
 def reference(scenario: Scenario, axis: str, time: np.ndarray) -> np.ndarray:
-    """The reference angle of one axis at the given times."""
+    """The reference angle of one axis at the given times (a read-only array)."""
     p = scenario.controller
-    seg = CubicSegment(getattr(p, f"{axis}_t0"), getattr(p, f"{axis}_t1"),
-                       getattr(p, f"{axis}_start"), getattr(p, f"{axis}_end"))
-    return np.array([seg(float(t))[0] for t in time])
+    args = (getattr(p, f"{axis}_t0"), getattr(p, f"{axis}_t1"),
+            getattr(p, f"{axis}_start"), getattr(p, f"{axis}_end"))
+    time = np.ascontiguousarray(time, dtype=float)
+    key = (*args, hashlib.sha1(time.tobytes()).digest())
+    ref = _REFERENCES.get(key)
+    if ref is None:
+        seg = CubicSegment(*args)
+        ref = np.array([seg(float(t))[0] for t in time])
+        ref.flags.writeable = False
+        if len(_REFERENCES) >= 32:
+            _REFERENCES.clear()
+        _REFERENCES[key] = ref
+    return ref
 
 
 def compute_metrics(result: Result, scenario: Scenario, plant: str = "plant",

@@ -307,7 +307,7 @@ def _fig_status_map(figdir: Path, spec: CampaignSpec, columns: Mapping[str, Any]
     panels = _panels(spec, axes)
     cols = min(4, len(panels))
     rows = math.ceil(len(panels) / cols)
-    fig, axs = plt.subplots(rows, cols, figsize=(3.6 * cols + 1.2, 3.2 * rows), squeeze=False)
+    fig, axs = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.2 * rows + 0.7), squeeze=False)
     cmap = ListedColormap([STATUS_COLOUR[s] for s in STATUSES])
     status = list(columns["status"])
     index = {}
@@ -333,9 +333,12 @@ def _fig_status_map(figdir: Path, spec: CampaignSpec, columns: Mapping[str, Any]
         ax.set_title(", ".join(f"{a.rpartition('.')[2]} = {_fmt(v)}" for a, v in zip(axes[2:], panel)) or "")
     for ax in list(axs.flat)[len(panels):]:
         ax.set_visible(False)
-    fig.legend(handles=[Patch(color=STATUS_COLOUR[s], label=s) for s in STATUSES], loc="center right")
-    fig.tight_layout(rect=(0, 0, 1 - 1.1 / (3.6 * cols + 1.2), 1))
-    return _save(fig, figdir, "status_map.png")
+    fig.tight_layout(rect=(0, 0.7 / (3.2 * rows + 0.7), 1, 1))
+    fig.legend(handles=[Patch(color=STATUS_COLOUR[s], label=s) for s in STATUSES], loc="lower center",
+               ncol=len(STATUSES), frameon=False)
+    fig.savefig(figdir / "status_map.png", dpi=100)
+    plt.close(fig)
+    return "figures/status_map.png"
 
 
 def _map_table_header(axes: Sequence[str]) -> list[str]:
