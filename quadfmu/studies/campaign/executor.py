@@ -52,9 +52,10 @@ def cluster(workers: int | None = None, scheduler: str | None = None, client: An
     if client is not None:
         yield client
         return
-    address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
-    if address is not None and workers is not None:
+    if scheduler is not None and workers is not None:
         raise ClusterError("give --workers or --scheduler, not both (an existing cluster has its workers)")
+    # --workers asks for a local cluster, even where DASK_SCHEDULER_ADDRESS is set
+    address = scheduler or (os.environ.get("DASK_SCHEDULER_ADDRESS") if workers is None else None) or None
     if address is not None:
         try:
             client = Client(address, timeout=20)
