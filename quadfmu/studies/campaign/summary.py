@@ -29,6 +29,9 @@ from quadfmu.studies.report.figures import _pyplot, _save
 STATUS_COLOUR = {"ok": "tab:green", "off_target": "gold", "chatters": "tab:orange", "diverged": "tab:red",
                  "failed": "0.3"}
 CONFIDENCE = 0.95
+MAIN_METRICS = ("rms_e_theta", "max_e_theta", "max_abs_phi", "max_abs_psi", "chattering",
+                "saturated_fraction")
+"""The attitude metrics drawn against the parameters (the others are in the tables)."""
 
 
 def clopper_pearson(k: int, n: int, confidence: float = CONFIDENCE) -> tuple[float, float]:
@@ -195,9 +198,12 @@ def write_summary(spec: CampaignSpec, out: Path, table: Any, meta: Mapping[str, 
         doc.table(_map_table_header(axes), _map_table(spec, columns, axes))
     # metric vs parameter
     doc.heading(2, "Metrics against the parameters")
-    for m in metrics:
+    drawn = [m for m in metrics if m in MAIN_METRICS or m not in UNITS]  # the issue's six and [metrics]
+    for m in drawn:
         x = np.asarray(columns[m], dtype=float)
-        if not np.any(np.isfinite(x)):
+        x = x[np.isfinite(x)]
+        if x.size == 0 or np.all(x == x[0]):
+            doc.para(f"`{m}` is {'the same in every run' if x.size else 'missing in every run'}: no figure.")
             continue
         doc.figure(_fig_scatter(figdir, spec, columns, m),
                    f"`{m}` against each parameter, coloured by status.")
@@ -252,7 +258,7 @@ def _fig_scatter(figdir: Path, spec: CampaignSpec, columns: Mapping[str, Any], m
         for s in STATUSES:
             sel = status == s
             if np.any(sel):
-                ax.scatter(x[sel], y[sel], s=8, color=STATUS_COLOUR[s], label=s, alpha=0.7)
+                ax.scatter(x[sel], y[sel], s=5, color=STATUS_COLOUR[s], label=s, linewidths=0)
         if cats:
             ax.set_xticks(range(len(cats)), cats)
         elif p.dist == "log-uniform" or (p.dist == "values" and np.all(x > 0) and x.max() / x.min() > 50):
