@@ -136,8 +136,11 @@ def _metrics(result: Any, scenario: Scenario, failed: bool) -> dict[str, Any]:
     return metrics
 
 
-def simulate(ssp: Path | Mapping[str, Path], run: RunSpec, keep: bool) -> RunRecord:
-    """One run through the FMUs and the FMPy master (``ssp``: see :func:`ssp_for`)."""
+def simulate(ssp: Path | Mapping[str, Path] | None, run: RunSpec, keep: bool,
+             session: Any = None) -> RunRecord:
+    """One run through the FMUs and the FMPy master (``ssp``: see :func:`ssp_for`), or through
+    ``session`` (a :class:`quadfmu.fmi.session.SystemSession` of the run's system, which gives
+    the same result bit for bit)."""
     from quadfmu.fmi.master import simulate_system
     from quadfmu.results import Result
     from quadfmu.studies.flight import FLIGHT_RECORD
@@ -147,8 +150,10 @@ def simulate(ssp: Path | Mapping[str, Path], run: RunSpec, keep: bool) -> RunRec
     started = time.perf_counter()
     record = FLIGHT_RECORD if run.system == "flight" else (RECORD_KEPT if keep else RECORD)
     try:
-        result = simulate_system(ssp_for(ssp, run.system), step=run.step, algorithm=run.algorithm,
-                                 parameters=run.params(), record=record, logger=messages.append)
+        kwargs = dict(step=run.step, algorithm=run.algorithm, parameters=run.params(),
+                      record=record, logger=messages.append)
+        result = (session.run(**kwargs) if session is not None
+                  else simulate_system(ssp_for(ssp, run.system), **kwargs))
     except SimulationError as err:
         result = err.result if isinstance(err.result, Result) else None
         error = str(err).splitlines()[0]
