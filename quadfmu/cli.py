@@ -102,6 +102,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     _add_simulate(sub, common)
     # light at import: the heavy imports happen in run()
     from quadfmu.studies import validate
+    from quadfmu.studies.campaign import command as campaign
     from quadfmu.studies.report import command as report
 
     report.add_arguments(sub.add_parser(
@@ -110,8 +111,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     validate.add_arguments(sub.add_parser(
         "validate", help="check a third-party plant FMU against the contract and our plant",
         parents=[common]))
+    campaign.add_arguments(sub.add_parser(
+        "campaign", help="many runs on Dask from a TOML spec: a parquet table and a summary",
+        parents=[common]))
     args = parser.parse_args(argv)
-    commands = {"simulate": _simulate, "report": report.run, "validate": validate.run}
+    commands = {"simulate": _simulate, "report": report.run, "validate": validate.run,
+                "campaign": campaign.run}
     if args.command not in commands:
         parser.error(f"unknown command {args.command}")
     # exit codes and messages: quadfmu/exits.py (0 ok, 1 run failed, 2 bad input, 130/143)

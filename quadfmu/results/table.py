@@ -126,6 +126,17 @@ class _Rows(Sequence):
     def __iter__(self) -> Iterator[tuple[float, ...]]:
         return zip(*self._cols)
 
+    def __eq__(self, other: object) -> bool:
+        """Equal to rows (of a Result, or a list of tuples) holding the same values."""
+        if isinstance(other, _Rows):
+            return len(self._cols) == len(other._cols) and all(
+                a == b for a, b in zip(self._cols, other._cols))
+        if isinstance(other, Sequence) and not isinstance(other, str):
+            return len(self) == len(other) and all(a == tuple(b) for a, b in zip(self, other))
+        return NotImplemented
+
+    __hash__ = None  # type: ignore[assignment]
+
 
 def _check_names(names: Sequence[str]) -> tuple[str, ...]:
     names = tuple(names)

@@ -29,7 +29,7 @@ from quadfmu.studies.report.plan import (
     all_specs,
     make_plan,
 )
-from quadfmu.studies.report.runs import Runner, SerialExecutor
+from quadfmu.studies.report.runs import Executor, Runner, SerialExecutor
 from quadfmu.studies.report.sections import (
     Context,
     section_ablation,
@@ -131,6 +131,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "left alone; only the report's own files, listed in its manifest, are replaced)")
     parser.add_argument("--ssp", default=None, metavar="SSP",
                         help="run this system instead of building the FMUs and the SSP afresh")
+    parser.add_argument("--workers", type=int, default=None, metavar="N",
+                        help="run on N local Dask process workers (default: one per core)")
+    parser.add_argument("--serial", action="store_true",
+                        help="run one run after another in this process (for debugging)")
     parser.add_argument("--headline", default=None, metavar="FILE",
                         help="also write a README snippet (headline figure and ablation table), with "
                              "links relative to the current directory")
@@ -147,7 +151,15 @@ def run(args: argparse.Namespace) -> int:
     print(f"quadfmu report: {'quick' if plan.quick else 'full'} plan, {len(specs)} experiments "
           f"into {out}", flush=True)
     with system(args.ssp, lambda text: print(text, flush=True)) as ssp:
-        runs = Runner(SerialExecutor(ssp))
+        if args.serial and args.workers is not None:
+            raise QuadFmuError("give --serial or --workers, not both")
+        if args.serial:
+            executor: Executor = SerialExecutor(ssp)
+        else:
+            from quadfmu.studies.campaign.executor import DaskExecutor
+
+            executor = DaskExecutor(ssp, workers=args.workers)
+        runs = Runner(executor)
         runs.run_all(specs)
     cross = cross_check(runs)
     with outdir.staging() as stage:
