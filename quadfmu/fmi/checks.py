@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 from quadfmu.models.errors import ParameterError, QuadFmuError
@@ -151,17 +151,18 @@ def setting_warnings(ctrl: Any, plant: Any, step: float, stop: float, start: flo
 
 def preflight(components: list[Any], system: Any, values: Mapping[str, Mapping[str, Any]],
               overridden: set[str], start: float, stop: float, step: float, algorithm: str,
-              strict: bool = False) -> None:
+              strict: bool = False, warn: Callable[[str], None] | None = None) -> None:
     """What the master checks once the FMUs are unpacked and before any is instantiated:
     SSD connector types against the FMUs' variables, parameter values against the declared
     bounds and (for the project's own FMUs) the model's rules, inputs neither connected nor
-    set, and the warnings of :func:`setting_warnings` (printed on stderr)."""
+    set, and the warnings of :func:`setting_warnings` (to ``warn``; default: stderr)."""
     import sys
 
     from quadfmu.fmi.ssp import SspError
 
-    def warn(text: str) -> None:
-        print(f"quadfmu: warning: {text}", file=sys.stderr)
+    if warn is None:
+        def warn(text: str) -> None:
+            print(f"quadfmu: warning: {text}", file=sys.stderr)
 
     connected = {(b, bc) for _, _, b, bc in system.connections}
     own: dict[str, Any] = {}

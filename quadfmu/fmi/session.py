@@ -25,6 +25,7 @@ from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
+from quadfmu.fmi.checks import preflight
 from quadfmu.fmi.instance import Component, Message, route_messages
 from quadfmu.fmi.master import (
     _check_connections,
@@ -125,6 +126,7 @@ class SystemSession:
 
         components = self.components
         result: Result | None = None
+        touched = False  # whether the FMUs were called: a request refused before keeps them
         previous = route_messages(on_message)
         try:
             t0, stop, h, n_steps = _timing(self.system, self.ssp, start_time, stop_time, step)
@@ -134,7 +136,13 @@ class SystemSession:
                                            "stop_time": stop, "ssp": str(self.ssp), "log": messages,
                                            "session_run": self.runs})
             values, skipped = _parameter_values(self.system, components, self.by_name, parameters)
+            # the master's checks of values, bounds and models before any FMU runs; their
+            # warnings (a step past the sampling limit...) are the campaign's business, not
+            # one line per run on a worker's stderr
+            preflight(components, self.system, values, set(parameters or {}), t0, stop, h, algorithm,
+                      warn=lambda text: None)
             result.meta["skipped_parameters"] = skipped
+            touched = True
             self._make_ready()
             self.runs += 1
             self._since_renewal += 1
@@ -145,11 +153,13 @@ class SystemSession:
         except SimulationError as err:
             if err.result is None:
                 err.result = result
-            self._free()
+            if touched:
+                self._free()
             raise
         except BaseException:
             # an interrupt or a bug mid-run: nothing says the instances are sound
-            self._free()
+            if touched:
+                self._free()
             raise
         finally:
             route_messages(previous)

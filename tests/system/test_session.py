@@ -19,7 +19,8 @@ CASES = [
 
 def fresh(ssp, parameters, algorithm, **kw):
     try:
-        return simulate_system(ssp, stop_time=STOP, parameters=parameters, algorithm=algorithm,
+        kw.setdefault("stop_time", STOP)
+        return simulate_system(ssp, parameters=parameters, algorithm=algorithm,
                                logger=lambda m: None, **kw), None
     except SimulationError as err:
         return err.result, str(err)
@@ -39,9 +40,12 @@ def test_reset_and_reparametrised_runs_equal_fresh_instance_runs_bit_for_bit(bui
 def test_a_failed_run_renews_the_instances_and_later_runs_stay_exact(built):
     with SystemSession(built.ssp) as session:
         session.run({"controller.rho": 5.0}, stop_time=0.2)
-        with pytest.raises(SimulationError, match="plant") as failed:
-            session.run({"plant.m": -1.0}, stop_time=STOP)
-        want_rows, want_error = fresh(built.ssp, {"plant.m": -1.0}, "gauss-seidel")
+        with pytest.raises(ParameterError, match="plant parameter m must be > 0"):
+            session.run({"plant.m": -1.0}, stop_time=STOP)  # refused before any FMU runs
+        wild = {"controller.rho": 1e4, "controller.Omega_max": 1e9}  # fails inside the FMUs
+        with pytest.raises(SimulationError, match="at t =") as failed:
+            session.run(wild, stop_time=10.0, step=0.02)
+        want_rows, want_error = fresh(built.ssp, wild, "gauss-seidel", step=0.02, stop_time=10.0)
         assert str(failed.value) == want_error
         assert failed.value.result.rows == want_rows.rows
         got = session.run({"wind.seed": 3}, stop_time=STOP, record=["plant.theta", "controller.Omega1"])
