@@ -9,8 +9,6 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from quadfmu.exits import guarded, warn
-from quadfmu.models.errors import QuadFmuError, SimulationError
-from quadfmu.results import Result
 
 DEFAULT_SSP = Path("ssp") / "quadrotor.ssp"
 DEFAULT_FLIGHT_SSP = Path("ssp") / "quadrotor_flight.ssp"
@@ -64,15 +62,18 @@ def _add_simulate(sub: argparse._SubParsersAction, common: argparse.ArgumentPars
                    help="comma-separated columns to record, e.g. plant.theta,controller.Omega1")
     p.add_argument("--decimate", type=int, default=1, metavar="N",
                    help="record every N-th communication point")
-    p.add_argument("--output", default="results.csv", help="CSV file to write (default results.csv)")
-    p.add_argument("--plot", default=None, metavar="PNG", help="also draw the run into this PNG")
+    p.add_argument("--output", default="results.csv",
+                   help="results file, .csv or .parquet (default results.csv); written atomically, "
+                        "NAME.partial.EXT if the run fails or is interrupted")
+    p.add_argument("--plot", default=None, metavar="PNG",
+                   help="also draw the run into this image (.png, .pdf, .svg...)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     p.add_argument("--strict", action="store_true",
                    help="refuse, rather than warn about, an FMU input that is neither connected nor set")
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from quadfmu.models.scenario import FLIGHT_STOP_TIME, STEP, STOP_TIME, parse_assignments, scenario_for
+    from quadfmu.models.scenario import FLIGHT_STOP_TIME, STEP, STOP_TIME, parse_assignments
 
     overrides = parse_assignments(args.param)
     system = args.system
@@ -85,64 +86,10 @@ def _simulate(args: argparse.Namespace) -> int:
     record = [n.strip() for n in args.record.split(",") if n.strip()] if args.record is not None else None
     if record == []:
         warn("simulate", f"--record {args.record!r} names no column: the file will hold only time")
-    started = time.perf_counter()
-    result: Result | None = None
-    failure: SimulationError | None = None
-    try:
-        if args.engine == "direct":
-            from quadfmu.engine import simulate_direct
+    from quadfmu.simulate import run_simulation
 
-            if args.plant:
-                raise QuadFmuError("--plant needs the fmpy engine (the direct engine runs no FMU)")
-            scenario = scenario_for(system).with_overrides(overrides)
-            from quadfmu.fmi.checks import setting_warnings
-
-            for text in setting_warnings(scenario.controller, scenario.plant, step, stop,
-                                         algorithm=args.algorithm):
-                warn("simulate", text)
-            result = simulate_direct(scenario, stop_time=stop, step=step,
-                                     record_every=args.decimate, progress=progress,
-                                     algorithm=args.algorithm)
-        else:
-            from quadfmu.fmi.master import simulate_system
-
-            ssp = args.ssp if args.ssp is not None else (
-                DEFAULT_FLIGHT_SSP if system == "flight" else DEFAULT_SSP)
-            result = simulate_system(ssp, stop_time=args.stop_time, step=args.step,
-                                     parameters=overrides, plant_fmu=args.plant,
-                                     algorithm=args.algorithm, record=record,
-                                     record_every=args.decimate, progress=progress,
-                                     strict=args.strict)
-    except SimulationError as err:
-        failure = err
-        result = err.result if isinstance(err.result, Result) else None
-    run_wall = time.perf_counter() - started
-    if result is not None:
-        if record is not None and args.engine == "direct":
-            result = result.select(record)
-        out = result.write_csv(args.output)
-        if not args.quiet:
-            print(f"wrote {out} ({len(result)} rows, {len(result.names)} columns)"
-                  + (" -- partial, up to the failure" if failure else ""))
-        if args.plot and failure is None:
-            from quadfmu.studies.plotting import plot_run
-
-            scenario = scenario_for(system).with_overrides(overrides)
-            if system == "flight":
-                from quadfmu.studies.report.flight import plot_flight
-
-                plot_flight(result, args.plot)
-            else:
-                plot_run(result, args.plot, scenario=scenario)
-            if not args.quiet:
-                print(f"wrote {args.plot}")
-    if failure is not None:
-        raise failure
-    if not args.quiet and result is not None:
-        sim = result.rows[-1][0] - result.rows[0][0] if len(result) > 1 else 0.0
-        print(f"simulated {sim:g} s in {run_wall:.2f} s wall ({sim / run_wall:.0f}x real time, "
-              f"engine {args.engine}, {args.algorithm}; setup included, writing excluded)")
-    return 0
+    default_ssp = DEFAULT_FLIGHT_SSP if system == "flight" else DEFAULT_SSP
+    return run_simulation(args, overrides, stop, step, record, progress, default_ssp, system)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -38,8 +38,9 @@ from quadfmu.fmi.master import (
     _wire,
 )
 from quadfmu.fmi.ssp import read_system
-from quadfmu.models.errors import ParameterError, QuadFmuError, SimulationError
-from quadfmu.results import Result
+from quadfmu.interrupt import stop_on_signals
+from quadfmu.models.errors import ParameterError, QuadFmuError
+from quadfmu.results import Recorder, Result
 
 
 class SessionClosedError(QuadFmuError):
@@ -106,6 +107,7 @@ class SystemSession:
         return [f"{c.name}.{v.name}" for c in self.components for v in c.md.modelVariables
                 if v.causality == "output" and v.type == "Real"]
 
+    @stop_on_signals()
     def run(self, parameters: Mapping[str, Any] | None = None, stop_time: float | None = None,
             step: float | None = None, algorithm: str = "gauss-seidel",
             record: Iterable[str] | None = None, record_every: int = 1,
@@ -125,39 +127,36 @@ class SystemSession:
                 logger(msg)
 
         components = self.components
-        result: Result | None = None
+        recorder = Recorder()
         touched = False  # whether the FMUs were called: a request refused before keeps them
         previous = route_messages(on_message)
         try:
             t0, stop, h, n_steps = _timing(self.system, self.ssp, start_time, stop_time, step)
             recorded = _wire(self.system, components, self.by_name, self.consumers, record)
             columns = ["time"] + [f"{c.name}.{c.out_names[i]}" for c, i in recorded]
-            result = Result(columns, meta={"engine": "fmpy", "algorithm": algorithm, "step": h,
-                                           "stop_time": stop, "ssp": str(self.ssp), "log": messages,
-                                           "session_run": self.runs})
+            meta = {"engine": "fmpy", "algorithm": algorithm, "step": h, "start_time": t0,
+                    "stop_time": stop, "record_every": record_every, "ssp": str(self.ssp),
+                    "log": messages, "session_run": self.runs}
             values, skipped = _parameter_values(self.system, components, self.by_name, parameters)
             # the master's checks of values, bounds and models before any FMU runs; their
             # warnings (a step past the sampling limit...) are the campaign's business, not
             # one line per run on a worker's stderr
             preflight(components, self.system, values, set(parameters or {}), t0, stop, h, algorithm,
                       warn=lambda text: None)
-            result.meta["skipped_parameters"] = skipped
+            meta["skipped_parameters"] = skipped
             touched = True
             self._make_ready()
             self.runs += 1
             self._since_renewal += 1
-            order = _start(self.system, components, values, t0, messages, result, self._ready)
-            result.rows.append((t0,) + tuple(c.out_vals[i] for c, i in recorded))
-            _loop(order, recorded, result, t0, h, n_steps, algorithm == "jacobi", record_every,
-                  None, messages)
-        except SimulationError as err:
-            if err.result is None:
-                err.result = result
-            if touched:
-                self._free()
-            raise
-        except BaseException:
-            # an interrupt or a bug mid-run: nothing says the instances are sound
+            recorder.start(columns, meta)
+            order = _start(self.system, components, values, t0, messages, None, self._ready)
+            recorder.record(t0, [c.out_vals[i] for c, i in recorded])
+            _loop(order, recorded, recorder.record, t0, h, n_steps, algorithm == "jacobi",
+                  record_every, None, messages)
+            recorder.finish()
+        except BaseException as err:
+            recorder.stopped_by(err)  # the rows so far in a SimulationError's result
+            # a failure, an interrupt or a bug mid-run: nothing says the instances are sound
             if touched:
                 self._free()
             raise
@@ -165,7 +164,7 @@ class SystemSession:
             route_messages(previous)
         if self._since_renewal >= self.renew_after:
             self._free()
-        return result
+        return recorder.result
 
     # -- the instances -------------------------------------------------------------------
     def _make_ready(self) -> None:
