@@ -12,7 +12,6 @@ import ctypes
 import json
 import math
 import os
-import resource
 import struct
 import subprocess
 import sys
@@ -205,11 +204,17 @@ def _declaring(src: Path, dst: Path, name: str, size: int, declared: int) -> Pat
 def test_a_member_declaring_a_gigabyte_is_refused_without_reading_it(built, tmp_path, earlier):
     ssp = _declaring(built.ssp, tmp_path / "big.ssp", "resources/huge.bin", 1_500_000, 2**30)
     assert ssp.stat().st_size < 4_000_000
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     run = simulate(built, tmp_path, ssp=ssp)
     assert_clean(run, 2, "resources/huge.bin", "declares 1.02e+03 MB")
-    assert resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss < max(before, 400_000)  # kB
     assert intact(earlier)
+    # the command's own peak memory, measured from a fresh parent (this process's children
+    # include every earlier test's, so their largest would hide it)
+    probe = ("import resource, subprocess, sys; subprocess.run([sys.executable, '-m', 'quadfmu.cli', "
+             "'simulate', sys.argv[1], '--stop-time', '0.01', '--output', sys.argv[2]], "
+             "capture_output=True); print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
+    peak = subprocess.run([sys.executable, "-c", probe, str(ssp), str(tmp_path / "probe.csv")],
+                          capture_output=True, text=True, check=True, cwd=tmp_path)
+    assert int(peak.stdout) < 400_000  # kB: far below the gigabyte the member declares
 
 
 def test_a_highly_compressed_member_is_refused(built, tmp_path):
