@@ -74,7 +74,9 @@ def test_report_md_and_html_reference_figures_that_exist(report):
     assert page.startswith("<!DOCTYPE html>") and "<table>" in page
     assert not re.search(r'(src|href)="https?://', page), "the HTML must be self-contained"
     for section in ("1. The seed's experiment", "2. Ablation", "3. Sweeps", "4. Multi-axis manoeuvre",
-                    "5. Parameter uncertainty", "6. The seed's claims"):
+                    "5. Parameter uncertainty",
+                    "6. Free flight: the outer position loop (the seed's future work)",
+                    "7. The seed's claims", "8. Reproduction"):
         assert f"## {section}" in md and f"<h2>{section}</h2>" in page
 
 

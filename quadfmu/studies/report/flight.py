@@ -205,7 +205,7 @@ def section_flight(ctx: Any) -> None:
     doc = ctx.doc
     sc = flight_scenario()
     pp: PositionParams = sc.position
-    doc.heading(2, "Free flight: the outer position loop (the seed's future work)")
+    doc.heading(2, "6. Free flight: the outer position loop (the seed's future work)")
     doc.para(
         "The seed stops at the stand and names the next step: take the vehicle off it and close "
         "a translational loop that turns a desired position into the attitude references of the "
