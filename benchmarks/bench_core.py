@@ -9,6 +9,8 @@ compared in the same run, so a loaded machine shows up in all numbers at once.
 from __future__ import annotations
 
 import argparse
+import functools
+import math
 import sys
 import time
 import timeit
@@ -29,19 +31,31 @@ def per_call_us(fn, number: int, repeat: int) -> float:
     return min(timeit.repeat(fn, number=number, repeat=repeat)) / number * 1e6
 
 
+def plant_step_us(params: PlantParams, inputs: tuple[float, ...], number: int, repeat: int) -> float:
+    """Best of ``repeat`` timings of ``number`` 1 ms steps, each timing from a fresh plant (one
+    long run under these constant, unbalanced rotor speeds would spin the stand up until its
+    state diverges, which the plant now refuses)."""
+    best = math.inf
+    for _ in range(repeat):
+        plant = Quadrotor(params)
+        best = min(best, timeit.timeit(functools.partial(plant.step, 1e-3, inputs), number=number))
+    return best / number * 1e6
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
     args = parser.parse_args()
     n = 20_000
-    inputs = (360.0, 350.0, 345.0, 355.0, 3.0, 0.2, 0.0, 0.01, 0.1, 0.02)
-    stand = Quadrotor(PlantParams(p0=0.1, q0=0.2, r0=0.05))
-    free = Quadrotor(PlantParams(on_stand=False, Kdx=0.1, Kdy=0.1, Kdz=0.1, p0=0.1, q0=0.2))
+    inputs = (352.0, 352.5, 352.0, 351.5, 3.0, 0.2, 0.0, 0.001, 0.002, 0.0005)  # near hover
+    stand_params = PlantParams(p0=0.1, q0=0.2, r0=0.05)
+    stand = Quadrotor(stand_params)
+    free_params = PlantParams(on_stand=False, Kdx=0.1, Kdy=0.1, Kdz=0.1, p0=0.1, q0=0.2)
     ctrl = RobustIDC()
     wind = WindGenerator(default_scenario_wind())
     figures = {
-        "plant step, on stand (us)": per_call_us(lambda: stand.step(1e-3, inputs), n, args.repeat),
-        "plant step, free flight (us)": per_call_us(lambda: free.step(1e-3, inputs), n, args.repeat),
+        "plant step, on stand (us)": plant_step_us(stand_params, inputs, n, args.repeat),
+        "plant step, free flight (us)": plant_step_us(free_params, inputs, n, args.repeat),
         "plant outputs (us)": per_call_us(stand.outputs, n, args.repeat),
         "controller compute (us)": per_call_us(
             lambda: ctrl.compute(2.0, 0.001, 0.2, -0.001, 0.01, 0.1, 0.0), n, args.repeat),
