@@ -91,7 +91,14 @@ def _component_classes(tree: Path) -> dict:
         spec = importlib.util.spec_from_file_location(f"bench_{cls}", tree / "components" / f"{cls}.py")
         mod = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(mod)
-        out[name] = getattr(mod, cls)
+        component = getattr(mod, cls)
+        if not any(k.__name__ == "Fmi2Slave" for k in component.__mro__):
+            # since issue 19 a component is the adapter's half; the build's entry module adds
+            # the FMI 2.0 front end as ``class <Model>(<component>, CoreSlave)``
+            from quadfmu.models.slave import CoreSlave
+
+            component = type(cls, (component, CoreSlave), {})
+        out[name] = component
     return out
 
 
@@ -173,11 +180,16 @@ def _master_loop_alone() -> tuple[float, float]:
     for name, (n_in, n_out) in sizes.items():
         dll = SimpleNamespace(fmi2SetReal=ok, fmi2DoStep=ok, fmi2GetReal=ok)
         out_vals = (ctypes.c_double * n_out)(*([0.5] * n_out))
-        comps[name] = SimpleNamespace(
+        comps[name] = c = SimpleNamespace(
             name=name, slave=SimpleNamespace(dll=dll, component=None),
             in_vrs=(ctypes.c_uint * n_in)(*range(n_in)), in_vals=(ctypes.c_double * n_in)(),
             n_in=n_in, out_vrs=(ctypes.c_uint * n_out)(*range(n_out)), out_vals=out_vals,
-            n_out=n_out, out_names=[f"y{i}" for i in range(n_out)], sources=[], failed=False)
+            n_out=n_out, out_names=[f"y{i}" for i in range(n_out)], sources=[], failed=False,
+            set_call="fmi2SetReal", get_call="fmi2GetReal", prefix="fmi2")
+        # the trees since issue 22 take their calls from Component.raw_calls: the same
+        # do-nothing function, with as many arguments as the real calls get
+        c.raw_calls = (lambda clock, h, c=c: (ok, (None, c.in_vrs, c.n_in, c.in_vals), ok,
+                                              (None, clock, h, 1), ok, (None, c.out_vrs, c.n_out, c.out_vals)))
     comps["controller"].sources = [(comps["plant"], j) for j in range(6)]
     comps["plant"].sources = ([(comps["controller"], j) for j in range(4)]
                               + [(comps["wind"], j) for j in range(6)])

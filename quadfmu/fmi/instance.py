@@ -182,30 +182,49 @@ class Component:
         self.in_vals = (fmi2Real * m)()
         self.n_out, self.n_in = n, m
 
-    def raw_calls(self) -> tuple[Any, tuple, Any, tuple, Any, tuple]:
+    def raw_calls(self, clock: ctypes.c_double, h: float) -> tuple[Any, tuple, Any, tuple, Any, tuple]:
         """The raw functions of a step and their fixed arguments, once instantiated:
-        ``(set, set_args, do_step, step_tail, get, get_args)``; a step is
-        ``set(*set_args)``, ``do_step(instance, t, h, *step_tail)``, ``get(*get_args)``, each
-        returning the status. The value buffers are filled in place, so the tuples stay valid."""
-        dll, comp = self.slave.dll, self.slave.component
-        # the buffers' own pointers: ctypes converts an array to the functions' pointer
-        # argument types on every call, which cost more than the call itself (benchmarks/
-        # bench_system.py); the arrays stay with the component (they own the memory, and the
-        # master's exchange goes through them)
+        ``(set, set_args, do_step, step_args, get, get_args)``; a step at time t is
+        ``clock.value = t`` (``clock`` is the master's, shared by every component), then
+        ``set(*set_args)``, ``do_step(*step_args)``, ``get(*get_args)``, each returning the
+        status. The value buffers are filled in place, so the tuples stay valid.
+
+        The functions are the FMU's own, looked up without argument types and given ctypes
+        objects (the component as a ``c_void_p``, the sizes as ``c_size_t``, the buffers'
+        pointers): with ``argtypes`` ctypes converts every argument through a Python-level
+        ``from_param`` on every call, which cost more than the call itself
+        (benchmarks/bench_system.py). An FMU whose native loader serves these calls straight
+        into its Python slave (``qfmuDirectCalls``: quadfmu's own, pyslave.h) is called
+        through ``ctypes.PyDLL``, keeping the GIL that the slave takes anyway; any other
+        binary is called as FMPy calls it, releasing the GIL (it may run for long, or on
+        threads of its own)."""
+        comp = ctypes.c_void_p(self.slave.component)
+        self._clock = clock  # kept alive with the component
+        self._h = ctypes.c_double(h)
+        lib = self.slave.dll
+        direct = getattr(lib, "qfmuDirectCalls", None) if not self.fmi3 else None
+        if direct is not None:
+            direct.argtypes, direct.restype = [ctypes.c_void_p], ctypes.c_int
+        raw = ctypes.PyDLL(lib._name) if direct is not None and direct(comp) == 1 else ctypes.CDLL(lib._name)
+        self.direct_calls = isinstance(raw, ctypes.PyDLL)
+        # the buffers' own pointers (the arrays stay with the component: they own the memory,
+        # and the master's exchange goes through them)
         in_vrs, in_vals = _pointer(self.in_vrs), _pointer(self.in_vals)
         out_vrs, out_vals = _pointer(self.out_vrs), _pointer(self.out_vals)
+        n_in, n_out = ctypes.c_size_t(self.n_in), ctypes.c_size_t(self.n_out)
         if self.fmi3:
             from fmpy.fmi3 import fmi3Boolean, fmi3Float64
 
             flags = [fmi3Boolean(False) for _ in range(3)]
             self._step_flags = flags  # kept alive with the component
             self._last_time = fmi3Float64(0.0)
-            tail = (True, *(ctypes.byref(f) for f in flags), ctypes.byref(self._last_time))
-            return (dll.fmi3SetFloat64, (comp, in_vrs, self.n_in, in_vals, self.n_in),
-                    dll.fmi3DoStep, tail,
-                    dll.fmi3GetFloat64, (comp, out_vrs, self.n_out, out_vals, self.n_out))
-        return (dll.fmi2SetReal, (comp, in_vrs, self.n_in, in_vals), dll.fmi2DoStep, (1,),
-                dll.fmi2GetReal, (comp, out_vrs, self.n_out, out_vals))
+            step_args = (comp, clock, self._h, fmi3Boolean(True), *(ctypes.byref(f) for f in flags),
+                         ctypes.byref(self._last_time))
+            return (raw.fmi3SetFloat64, (comp, in_vrs, n_in, in_vals, n_in),
+                    raw.fmi3DoStep, step_args,
+                    raw.fmi3GetFloat64, (comp, out_vrs, n_out, out_vals, n_out))
+        return (raw.fmi2SetReal, (comp, in_vrs, n_in, in_vals), raw.fmi2DoStep, (comp, clock, self._h, 1),
+                raw.fmi2GetReal, (comp, out_vrs, n_out, out_vals))
 
     def read_outputs(self) -> None:
         """Every buffered output into ``out_vals`` (FMPy's call: it raises on an error status)."""

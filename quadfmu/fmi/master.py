@@ -20,6 +20,7 @@ It always terminates and frees the FMUs and removes what it unpacked, also after
 
 from __future__ import annotations
 
+import ctypes
 import math
 import shutil
 import sys
@@ -375,11 +376,12 @@ def _loop(order: list[Component], recorded: list[tuple[Component, int]],
     index = {id(c): k for k, c in enumerate(order)}
     latest: list[list[float]] = [c.out_vals[:] for c in order]
     plan = []
+    clock = ctypes.c_double(t0)  # the communication point, passed to every fmi2DoStep
     for k, c in enumerate(order):
         # the raw ctypes calls of FMI 2.0 or 3.0 with their arguments prebuilt (Component.raw_calls)
-        set_real, set_args, do_step, tail, get_real, get_args = c.raw_calls()
+        set_real, set_args, do_step, step_args, get_real, get_args = c.raw_calls(clock, h)
         links = _runs([(index[id(src)], j) for src, j in c.sources])
-        plan.append((k, c, c.slave.component, set_real, set_args, do_step, tail, get_real, get_args,
+        plan.append((k, c, step_args, set_real, set_args, do_step, (), get_real, get_args,
                      c.in_vals, c.n_in, c.out_vals, (c.set_call, f"{c.prefix}DoStep", c.get_call),
                      links))
     stop = STOP
@@ -402,6 +404,7 @@ def _loop(order: list[Component], recorded: list[tuple[Component, int]],
     try:
         for step_no in range(n):
             t = t0 + step_no * h
+            clock.value = t
             if stop[0]:
                 raise Interrupted(stop[0], f"at t = {t!r} s")
             if jacobi:
@@ -415,9 +418,9 @@ def _loop(order: list[Component], recorded: list[tuple[Component, int]],
                         status = set_real(*set_args)
                         if status > 1:
                             raise _FmiCallError(call, status)
-                for _k, c, comp, _, _, do_step, tail, _, _, _, _, _, calls, _ in plan:  # noqa: B007
+                for _k, c, step_args, _, _, do_step, _, _, _, _, _, _, calls, _ in plan:  # noqa: B007
                     call = calls[1]
-                    status = do_step(comp, t, h, *tail)
+                    status = do_step(*step_args)
                     if status > 1:
                         raise _FmiCallError(call, status)
                 for k, c, _, _, _, _, _, get_real, get_args, _, _, out_vals, calls, _ in plan:
@@ -429,7 +432,7 @@ def _loop(order: list[Component], recorded: list[tuple[Component, int]],
                     if not isfinite(sum(vals)):
                         _check_finite(c, t + h)
             else:
-                for (k, c, comp, set_real, set_args, do_step, tail, get_real, get_args, in_vals, n_in,
+                for (k, c, step_args, set_real, set_args, do_step, _, get_real, get_args, in_vals, n_in,
                      out_vals, calls, links) in plan:
                     if n_in:
                         vals = []
@@ -441,7 +444,7 @@ def _loop(order: list[Component], recorded: list[tuple[Component, int]],
                         if status > 1:
                             raise _FmiCallError(call, status)
                     call = calls[1]
-                    status = do_step(comp, t, h, *tail)
+                    status = do_step(*step_args)
                     if status > 1:
                         raise _FmiCallError(call, status)
                     call = calls[2]

@@ -53,6 +53,7 @@ Only the standard library is imported: this module runs inside the FMUs of both 
 
 from __future__ import annotations
 
+import _thread
 import ctypes
 import dataclasses
 import functools
@@ -257,6 +258,7 @@ class CoreAdapter:
         self.params: Any = None
         self.core: Any = None
         self._register_table(table)
+        _CREATED[_thread.get_ident()] = weakref.ref(self)  # for the native loader: _take_created
 
     # -- front-end hooks -----------------------------------------------------------------
     def _register_table(self, table: tuple[Var, ...]) -> None:
@@ -644,3 +646,14 @@ _SETTABLE = frozenset({INSTANTIATED, INITIALIZATION, STEPPING})
 _STEPPING_OR_ERROR = frozenset({STEPPING, ERROR})
 _LIVE: weakref.WeakSet[CoreAdapter] = weakref.WeakSet()
 """The instances alive in this process (see :meth:`CoreAdapter._fmu_state_from_bytes`)."""
+_CREATED: dict[int, Callable[[], CoreAdapter | None]] = {}
+"""Thread id -> the instance that thread created last (a weak reference)."""
+
+
+def _take_created() -> CoreAdapter | None:
+    """The instance the calling thread created last, once (None if there is none, or it is
+    gone). The native loader calls this right after PythonFMU's ``fmi2Instantiate`` or
+    ``fmi2Reset`` returned on the same thread, to serve the hot calls (set and get the values,
+    take a step) straight into the instance (quadfmu/fmi/native/pyslave.h)."""
+    ref = _CREATED.pop(_thread.get_ident(), None)
+    return ref() if ref is not None else None

@@ -418,6 +418,7 @@ class WindGenerator:
         self._noise_std = (p.tau_noise_std_x, p.tau_noise_std_y, p.tau_noise_std_z)
         self._noise_on = tuple(s > 0.0 for s in self._noise_std)
         self._any_noise = any(self._noise_on)
+        self._n_draws = (5 if self._turb_on else 0) + sum(self._noise_on)  # normal deviates per step
         self._noise_rate = _TWO_PI * p.tau_noise_bandwidth  # rad/s
 
         self._h: float | None = None
@@ -641,33 +642,62 @@ class WindGenerator:
         out = self.output(t)
         if h != self._h:
             self._discretize(h)
-        gauss = self._rng.gauss
-        if self._turb_on:
-            eu, gu, ev, evh, v11, v21, v22, ew, ewh, w11, w21, w22 = self._disc_turb
-            self._xu = eu * self._xu + gu * gauss(0.0, 1.0)
-            z1 = self._zv1
-            e1 = gauss(0.0, 1.0)
-            e2 = gauss(0.0, 1.0)
-            self._zv1 = ev * z1 + v11 * e1
-            self._zv2 = evh * z1 + ev * self._zv2 + v21 * e1 + v22 * e2
-            z1 = self._zw1
-            e1 = gauss(0.0, 1.0)
-            e2 = gauss(0.0, 1.0)
-            self._zw1 = ew * z1 + w11 * e1
-            self._zw2 = ewh * z1 + ew * self._zw2 + w21 * e1 + w22 * e2
-        if self._any_noise:
-            en, gx, gy, gz = self._disc_noise
-            nx_on, ny_on, nz_on = self._noise_on
-            if nx_on:
-                self._nx = en * self._nx + gx * gauss(0.0, 1.0)
-            if ny_on:
-                self._ny = en * self._ny + gy * gauss(0.0, 1.0)
-            if nz_on:
-                self._nz = en * self._nz + gz * gauss(0.0, 1.0)
+        n = self._n_draws
+        if n:
+            e = _gauss_draws(self._rng, n)  # the step's draws, in the order listed below
+            k = 0
+            if self._turb_on:
+                eu, gu, ev, evh, v11, v21, v22, ew, ewh, w11, w21, w22 = self._disc_turb
+                e0, e1, e2, e3, e4 = e[0], e[1], e[2], e[3], e[4]
+                self._xu = eu * self._xu + gu * e0
+                z1 = self._zv1
+                self._zv1 = ev * z1 + v11 * e1
+                self._zv2 = evh * z1 + ev * self._zv2 + v21 * e1 + v22 * e2
+                z1 = self._zw1
+                self._zw1 = ew * z1 + w11 * e3
+                self._zw2 = ewh * z1 + ew * self._zw2 + w21 * e3 + w22 * e4
+                k = 5
+            if self._any_noise:
+                en, gx, gy, gz = self._disc_noise
+                nx_on, ny_on, nz_on = self._noise_on
+                if nx_on:
+                    self._nx = en * self._nx + gx * e[k]
+                    k += 1
+                if ny_on:
+                    self._ny = en * self._ny + gy * e[k]
+                    k += 1
+                if nz_on:
+                    self._nz = en * self._nz + gz * e[k]
         return out
 
 
 _sin, _cos = math.sin, math.cos
+_sqrt, _log = math.sqrt, math.log
+_TWOPI = 2.0 * math.pi  # random.TWOPI
+
+
+def _gauss_draws(rng: random.Random, k: int) -> list[float]:
+    """``k`` successive ``rng.gauss(0.0, 1.0)``, in one call: the operations of
+    ``random.Random.gauss`` (the same in CPython 3.8 to 3.13), in its order, with its cached
+    second deviate (``rng.gauss_next``, part of ``rng.getstate()``) read and left as ``gauss``
+    leaves it. So the values, the generator's state and the FMU state are those of ``k``
+    calls to ``gauss``, bit for bit (``mu + z * sigma`` with mu = 0 and sigma = 1 is
+    ``0.0 + z``: ``z * 1.0`` is z exactly), without the cost of ``k`` Python calls."""
+    random_ = rng.random
+    z = rng.gauss_next
+    out = []
+    append = out.append
+    for _ in range(k):
+        if z is None:
+            x2pi = random_() * _TWOPI
+            g2rad = _sqrt(-2.0 * _log(1.0 - random_()))
+            append(0.0 + _cos(x2pi) * g2rad)
+            z = _sin(x2pi) * g2rad
+        else:
+            append(0.0 + z)
+            z = None
+    rng.gauss_next = z
+    return out
 
 
 def _torque(s: tuple[float, ...], t: float) -> float:

@@ -44,15 +44,30 @@ def is_pythonfmu_binary(data: bytes) -> bool:
     return data[:4] == b"\x7fELF" and b"PyGILState_Ensure" in data
 
 
+def python_imports(data: bytes, tmp_path: Path) -> list[str]:
+    """The Py* symbols a binary imports (undefined in it): PythonFMU's binary has many; the
+    loader none (the direct calls look theirs up at run time, quadfmu/fmi/native/pyslave.c)."""
+    readelf = shutil.which("readelf")
+    if readelf is None:
+        pytest.skip("no readelf (binutils)")
+    lib = tmp_path / "imports.so"
+    lib.write_bytes(data)
+    symbols = subprocess.run([readelf, "--dyn-syms", "-W", str(lib)], capture_output=True, text=True,
+                             check=True).stdout
+    return [w[7] for w in (line.split() for line in symbols.splitlines())
+            if len(w) >= 8 and w[6] == "UND" and w[7].startswith(("Py", "_Py"))]
+
+
 @pytest.mark.parametrize("comp", list(ALL_FMUS))
-def test_every_fmu_has_the_loader_in_front_of_pythonfmus_binary(built, comp):
+def test_every_fmu_has_the_loader_in_front_of_pythonfmus_binary(built, comp, tmp_path):
     loader = native_loader()
     assert loader.binary is not None and loader.note is None, loader.note
     files = entries(built.fmus[comp])
     model = ALL_FMUS[comp]
     assert files[f"binaries/linux64/{model}.so"] == loader.binary
-    assert not is_pythonfmu_binary(loader.binary)  # no Python symbol in the loader
+    assert python_imports(loader.binary, tmp_path) == []  # no Python symbol linked into the loader
     assert is_pythonfmu_binary(files[f"binaries/linux64/{REAL_BINARY}"])
+    assert len(python_imports(files[f"binaries/linux64/{REAL_BINARY}"], tmp_path)) > 40
     assert f"binaries/win64/{model}.dll" in files  # the win64 loader, or PythonFMU's DLL without mingw
     with zipfile.ZipFile(built.fmus[comp]) as zf:
         assert zf.getinfo(f"binaries/linux64/{model}.so").external_attr >> 16 == 0o755
@@ -81,7 +96,7 @@ def test_the_loader_is_reproducible_and_exports_only_the_fmi_functions(tmp_path)
                              check=True).stdout
     defined = {line.split()[7] for line in symbols.splitlines()
                if len(line.split()) >= 8 and line.split()[4] == "GLOBAL" and line.split()[6] != "UND"}
-    assert defined == FMI2_FUNCTIONS | {"finalizePythonInterpreter", "qfmuProbe"}
+    assert defined == FMI2_FUNCTIONS | {"finalizePythonInterpreter", "qfmuProbe", "qfmuDirectCalls"}
     # no path of this machine in it: the building interpreter is named in python.cfg only
     assert b"/root" not in again.binary and sys.base_prefix.encode() not in again.binary
     assert str(ROOT).encode() not in again.binary

@@ -91,13 +91,14 @@ def pe_imports_and_exports(data: bytes, tmp_path: Path) -> tuple[list[str], set[
 
 @needs_mingw
 @pytest.mark.parametrize("comp", list(ALL_FMUS))
-def test_every_fmu_has_the_win64_loader_in_front_of_pythonfmus_dll(built, comp):
+def test_every_fmu_has_the_win64_loader_in_front_of_pythonfmus_dll(built, comp, tmp_path):
     loader = native_loader_win64()
     assert loader.binary is not None and loader.note is None, loader.note
     files = entries(built.fmus[comp])
     model = ALL_FMUS[comp]
     assert files[f"binaries/win64/{model}.dll"] == loader.binary
-    assert not is_pythonfmu_dll(loader.binary)  # no Python import in the loader
+    # no Python import in the loader (its direct calls look theirs up at run time, pyslave.c)
+    assert not any("python" in d.lower() for d in pe_imports_and_exports(loader.binary, tmp_path)[0])
     assert is_pythonfmu_dll(files[f"binaries/win64/{REAL_BINARY_WIN64}"])
     assert sorted(n for n in files if n.startswith("binaries/win64/")) == sorted(
         [f"binaries/win64/{model}.dll", f"binaries/win64/{REAL_BINARY_WIN64}"])
@@ -135,7 +136,8 @@ def test_the_win64_loader_is_reproducible_and_exports_only_the_fmi_functions(tmp
     assert imports == ["ADVAPI32.dll", "KERNEL32.dll", "msvcrt.dll"]  # system DLLs only: no libgcc DLL
     table = dump.split("[Ordinal/Name Pointer] Table", 1)[1].split("\n\n", 1)[0]
     exported = {line.split("]")[-1].strip() for line in table.splitlines() if line.strip().startswith("[")}
-    assert exported == FMI2_CS | {"finalizePythonInterpreter", "qfmuProbe"}  # qfmuProbe: for a container
+    # qfmuProbe: for a container; qfmuDirectCalls: for a host that keeps the GIL (quadfmu's master)
+    assert exported == FMI2_CS | {"finalizePythonInterpreter", "qfmuProbe", "qfmuDirectCalls"}
 
 
 def test_without_mingw_the_build_says_so_in_one_line_and_ships_pythonfmus_dll(built, tmp_path):
@@ -186,14 +188,14 @@ def test_no_fmu_carries_a_macos_binary(built):
 
 @needs_mingw
 @pytest.mark.parametrize("comp", list(ALL_FMUS))
-def test_every_fmi3_fmu_has_the_win64_loader_in_front_of_pythonfmu3s_dll(built3, comp):
+def test_every_fmi3_fmu_has_the_win64_loader_in_front_of_pythonfmu3s_dll(built3, comp, tmp_path):
     loader = native_loader3_win64()
     assert loader.binary is not None and loader.note is None, loader.note
     files = entries(built3.fmus3[comp])
     model = ALL_FMUS[comp]
     folder = f"binaries/{PLATFORM3_WIN64}"
     assert files[f"{folder}/{model}.dll"] == loader.binary
-    assert not is_pythonfmu_dll(loader.binary)  # no Python import in the loader
+    assert not any("python" in d.lower() for d in pe_imports_and_exports(loader.binary, tmp_path)[0])
     assert is_pythonfmu_dll(files[f"{folder}/{REAL_BINARY3_WIN64}"])
     assert sorted(n for n in files if n.startswith(f"{folder}/")) == sorted(
         [f"{folder}/{model}.dll", f"{folder}/{REAL_BINARY3_WIN64}"])

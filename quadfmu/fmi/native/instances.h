@@ -36,6 +36,7 @@
 typedef struct {
     void* p;     /* a component, or a state */
     void* owner; /* NULL for a component; its component for a state */
+    void* data;  /* a component's: the front end's record of it (qfmu_reg_set_data) */
 } qfmu_entry;
 
 static qfmu_entry* qfmu_reg = NULL;
@@ -62,7 +63,7 @@ static int qfmu_reg_add(void* p, void* owner)
                 qfmu_reg_cap = cap;
             }
         }
-        if (ok) qfmu_reg[qfmu_reg_n++] = (qfmu_entry){p, owner};
+        if (ok) qfmu_reg[qfmu_reg_n++] = (qfmu_entry){p, owner, NULL};
     }
     qfmu_registry_unlock();
     return ok;
@@ -90,6 +91,24 @@ static int qfmu_reg_has(void* p, void* owner)
     int found = p != NULL && qfmu_reg_find(p, owner) >= 0;
     qfmu_registry_unlock();
     return found;
+}
+
+/* A live component's record (*data, NULL if none was set); 0 if c is not live. */
+static int qfmu_reg_get(void* c, void** data)
+{
+    qfmu_registry_lock();
+    long i = c != NULL ? qfmu_reg_find(c, NULL) : -1;
+    *data = i >= 0 ? qfmu_reg[i].data : NULL;
+    qfmu_registry_unlock();
+    return i >= 0;
+}
+
+static void qfmu_reg_set_data(void* c, void* data)
+{
+    qfmu_registry_lock();
+    long i = qfmu_reg_find(c, NULL);
+    if (i >= 0) qfmu_reg[i].data = data;
+    qfmu_registry_unlock();
 }
 
 #define QFMU_LIVE(c) qfmu_reg_has((c), NULL)
@@ -175,7 +194,10 @@ static int qfmu_instantiate_ok(fmi2Type type, fmi2String guid, char* why, size_t
     return 1;
 }
 
-/* ---- the guards of the forwarded calls (QFMU_GO_ON: forward; else the status to answer) --- */
+/* ---- the guards of the forwarded calls (QFMU_GO_ON: forward; else the status to answer) ---
+ * fmi2SetReal, fmi2GetReal, fmi2DoStep, fmi2Reset, fmi2GetRealStatus and fmi2GetBooleanStatus
+ * make the same checks in the front end, with one look-up that also finds the instance's record
+ * (qfmu_reg_get: they may be served directly, pyslave.h). */
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wunused-parameter"
 #define QFMU_NEED(cond) do { if (!(cond)) return fmi2Error; } while (0)
@@ -188,13 +210,11 @@ static fmi2Status qfmu_guard_fmi2SetupExperiment(fmi2Component c, fmi2Boolean td
 static fmi2Status qfmu_guard_fmi2EnterInitializationMode(fmi2Component c) { QFMU_NEED(QFMU_LIVE(c)); return QFMU_GO_ON; }
 static fmi2Status qfmu_guard_fmi2ExitInitializationMode(fmi2Component c) { QFMU_NEED(QFMU_LIVE(c)); return QFMU_GO_ON; }
 static fmi2Status qfmu_guard_fmi2Terminate(fmi2Component c) { QFMU_NEED(QFMU_LIVE(c)); return QFMU_GO_ON; }
-static fmi2Status qfmu_guard_fmi2Reset(fmi2Component c) { QFMU_NEED(QFMU_LIVE(c)); return QFMU_GO_ON; }
 #define QFMU_GET_SET(kind, T)                                                                       \
     static fmi2Status qfmu_guard_fmi2Get##kind(fmi2Component c, const fmi2ValueReference vr[], size_t n, T v[]) \
     { QFMU_NEED(QFMU_LIVE(c) && QFMU_ARRAY(vr, n) && QFMU_ARRAY(v, n)); return QFMU_GO_ON; }        \
     static fmi2Status qfmu_guard_fmi2Set##kind(fmi2Component c, const fmi2ValueReference vr[], size_t n, const T v[]) \
     { QFMU_NEED(QFMU_LIVE(c) && QFMU_ARRAY(vr, n) && QFMU_ARRAY(v, n)); return QFMU_GO_ON; }
-QFMU_GET_SET(Real, fmi2Real)
 QFMU_GET_SET(Integer, fmi2Integer)
 QFMU_GET_SET(Boolean, fmi2Boolean)
 #undef QFMU_GET_SET
@@ -255,16 +275,12 @@ static fmi2Status qfmu_guard_fmi2SetRealInputDerivatives(fmi2Component c, const 
 static fmi2Status qfmu_guard_fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                                                           const fmi2Integer o[], fmi2Real v[])
 { QFMU_NEED(QFMU_LIVE(c) && QFMU_ARRAY(vr, n) && QFMU_ARRAY(o, n) && QFMU_ARRAY(v, n)); return QFMU_GO_ON; }
-static fmi2Status qfmu_guard_fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noPrior)
-{ QFMU_NEED(QFMU_LIVE(c)); return QFMU_GO_ON; }
 static fmi2Status qfmu_guard_fmi2CancelStep(fmi2Component c) { QFMU_NEED(QFMU_LIVE(c)); return QFMU_GO_ON; }
 #define QFMU_STATUS_GUARD(kind, T)                                                                  \
     static fmi2Status qfmu_guard_fmi2Get##kind##Status(fmi2Component c, const fmi2StatusKind k, T* v) \
     { QFMU_NEED(QFMU_LIVE(c) && v); return QFMU_GO_ON; }
 QFMU_STATUS_GUARD(, fmi2Status)
-QFMU_STATUS_GUARD(Real, fmi2Real)
 QFMU_STATUS_GUARD(Integer, fmi2Integer)
-QFMU_STATUS_GUARD(Boolean, fmi2Boolean)
 QFMU_STATUS_GUARD(String, fmi2String)
 #undef QFMU_STATUS_GUARD
 #pragma GCC diagnostic pop

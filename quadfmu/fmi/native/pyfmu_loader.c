@@ -36,6 +36,10 @@
 #include <stdio.h>
 #include <string.h>
 
+#include <math.h>
+#include <stdlib.h>
+
+#include "pyslave.h"
 #include "pystart.h"
 #include "qfmu_platform.h"
 
@@ -86,18 +90,15 @@ typedef struct {
 } fmi2CallbackFunctions;
 
 /* ---- the forwarded functions: X(return type, name, parameters, arguments, value if not loaded) */
-#define QFMU_FUNCTIONS(X) \
-    X(fmi2Status, fmi2SetDebugLogging, (fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]), (c, on, n, cat), fmi2Error) \
+/* forwarded as they are (after their guard, instances.h) */
+#define QFMU_PLAIN(X) \
     X(fmi2Status, fmi2SetupExperiment, (fmi2Component c, fmi2Boolean td, fmi2Real tol, fmi2Real t0, fmi2Boolean sd, fmi2Real t1), (c, td, tol, t0, sd, t1), fmi2Error) \
     X(fmi2Status, fmi2EnterInitializationMode, (fmi2Component c), (c), fmi2Error) \
     X(fmi2Status, fmi2ExitInitializationMode, (fmi2Component c), (c), fmi2Error) \
     X(fmi2Status, fmi2Terminate, (fmi2Component c), (c), fmi2Error) \
-    X(fmi2Status, fmi2Reset, (fmi2Component c), (c), fmi2Error) \
-    X(fmi2Status, fmi2GetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]), (c, vr, n, v), fmi2Error) \
     X(fmi2Status, fmi2GetInteger, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]), (c, vr, n, v), fmi2Error) \
     X(fmi2Status, fmi2GetBoolean, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]), (c, vr, n, v), fmi2Error) \
     X(fmi2Status, fmi2GetString, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]), (c, vr, n, v), fmi2Error) \
-    X(fmi2Status, fmi2SetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]), (c, vr, n, v), fmi2Error) \
     X(fmi2Status, fmi2SetInteger, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]), (c, vr, n, v), fmi2Error) \
     X(fmi2Status, fmi2SetBoolean, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]), (c, vr, n, v), fmi2Error) \
     X(fmi2Status, fmi2SetString, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]), (c, vr, n, v), fmi2Error) \
@@ -110,13 +111,20 @@ typedef struct {
     X(fmi2Status, fmi2GetDirectionalDerivative, (fmi2Component c, const fmi2ValueReference u[], size_t nu, const fmi2ValueReference k[], size_t nk, const fmi2Real dk[], fmi2Real du[]), (c, u, nu, k, nk, dk, du), fmi2Error) \
     X(fmi2Status, fmi2SetRealInputDerivatives, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[], const fmi2Real v[]), (c, vr, n, o, v), fmi2Error) \
     X(fmi2Status, fmi2GetRealOutputDerivatives, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[], fmi2Real v[]), (c, vr, n, o, v), fmi2Error) \
-    X(fmi2Status, fmi2DoStep, (fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noPrior), (c, t, h, noPrior), fmi2Error) \
     X(fmi2Status, fmi2CancelStep, (fmi2Component c), (c), fmi2Error) \
     X(fmi2Status, fmi2GetStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Status* v), (c, k, v), fmi2Error) \
-    X(fmi2Status, fmi2GetRealStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Real* v), (c, k, v), fmi2Error) \
     X(fmi2Status, fmi2GetIntegerStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Integer* v), (c, k, v), fmi2Error) \
-    X(fmi2Status, fmi2GetBooleanStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Boolean* v), (c, k, v), fmi2Error) \
     X(fmi2Status, fmi2GetStringStatus, (fmi2Component c, const fmi2StatusKind k, fmi2String* v), (c, k, v), fmi2Error)
+/* written out below: served directly (pyslave.h) or followed, when the slave is ours */
+#define QFMU_SERVED(X) \
+    X(fmi2Status, fmi2SetDebugLogging, (fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]), (c, on, n, cat), fmi2Error) \
+    X(fmi2Status, fmi2Reset, (fmi2Component c), (c), fmi2Error) \
+    X(fmi2Status, fmi2GetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]), (c, vr, n, v), fmi2Error) \
+    X(fmi2Status, fmi2SetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]), (c, vr, n, v), fmi2Error) \
+    X(fmi2Status, fmi2DoStep, (fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noPrior), (c, t, h, noPrior), fmi2Error) \
+    X(fmi2Status, fmi2GetRealStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Real* v), (c, k, v), fmi2Error) \
+    X(fmi2Status, fmi2GetBooleanStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Boolean* v), (c, k, v), fmi2Error)
+#define QFMU_FUNCTIONS(X) QFMU_PLAIN(X) QFMU_SERVED(X)
 
 typedef fmi2Component (*fmi2Instantiate_t)(fmi2String, fmi2Type, fmi2String, fmi2String,
                                            const fmi2CallbackFunctions*, fmi2Boolean, fmi2Boolean);
@@ -189,8 +197,81 @@ static void load(void)
         fail("%s %s does not export fmi2Instantiate/fmi2FreeInstance", QFMU_REAL_WHAT, QFMU_REAL_BINARY);
         return;
     }
+#ifndef QFMU_CONTAINER
+    qfmu_slave_bind(); /* the direct calls (pyslave.h); without them every call is forwarded */
+#endif
     __atomic_store_n(&R.fmi2Instantiate, inst, __ATOMIC_RELEASE);
     state = 1;
+}
+
+/* ---- the loader's record of an instance --------------------------------------------------- */
+/* What the direct calls need to answer as PythonFMU would: its logger's settings (loggingOn,
+ * the categories of fmi2SetDebugLogging) and its record of the last step (lastSuccessfulTime,
+ * wantsToTerminate, read by fmi2GetRealStatus and fmi2GetBooleanStatus). */
+typedef struct {
+    qfmu_slave* slave; /* the direct calls, or NULL: every call is forwarded */
+    fmi2CallbackFunctions f;
+    char* name;
+    int logging;
+    char** categories;
+    size_t n_categories;
+    int stepped; /* a step was served directly: the two status values are ours from then on */
+    double last_time;
+    int terminated;
+} qfmu_instance;
+
+static void free_categories(qfmu_instance* in)
+{
+    for (size_t i = 0; i < in->n_categories; ++i) free(in->categories[i]);
+    free(in->categories);
+    in->categories = NULL;
+    in->n_categories = 0;
+}
+
+static void free_instance(qfmu_instance* in)
+{
+    if (!in) return;
+    qfmu_slave_free(in->slave);
+    free_categories(in);
+    free(in->name);
+    free(in);
+}
+
+#ifndef QFMU_CONTAINER
+/* PythonFMU's logger: only when logging is on, and then only the categories asked for. */
+static void instance_log(void* context, int status, const char* category, const char* message)
+{
+    qfmu_instance* in = (qfmu_instance*)context;
+    if (!in->logging) return;
+    if (in->n_categories) {
+        size_t i = 0;
+        while (i < in->n_categories && strcmp(in->categories[i], category ? category : "") != 0) ++i;
+        if (i == in->n_categories) return;
+    }
+    log_to_host(&in->f, in->name, (fmi2Status)status, category, message);
+}
+
+static const qfmu_slave_names NAMES = {"set_real", "get_real", "do_step", "[setReal] PyObject_CallMethod",
+                                       "[getReal] PyObject_CallMethod", "[doStep] PyObject_CallMethod"};
+#endif
+
+static qfmu_instance* new_instance(fmi2String name, const fmi2CallbackFunctions* functions, fmi2Boolean loggingOn)
+{
+    qfmu_instance* in = (qfmu_instance*)calloc(1, sizeof *in);
+    size_t len = strlen(name ? name : "") + 1;
+    if (in) in->name = (char*)malloc(len);
+    if (!in || !in->name) {
+        free(in);
+        return NULL;
+    }
+    memcpy(in->name, name ? name : "", len);
+    if (functions) in->f = *functions;
+    in->logging = loggingOn != 0;
+    in->last_time = NAN; /* PythonFMU's start */
+#ifndef QFMU_CONTAINER
+    in->slave = qfmu_slave_take(&NAMES, instance_log, in);
+#endif
+    return in;
 }
 
 /* ---- the exported FMI functions ---------------------------------------------------------- */
@@ -224,12 +305,16 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
     }
     fmi2Component c = R.fmi2Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions, visible, loggingOn);
     if (c && !qfmu_reg_add(c, NULL)) { R.fmi2FreeInstance(c); return NULL; }
+    if (c) qfmu_reg_set_data(c, new_instance(instanceName, functions, loggingOn)); /* NULL: all forwarded */
     return c;
 }
 
 EXPORT void fmi2FreeInstance(fmi2Component c)
 {
-    if (!qfmu_reg_remove(c, NULL)) return; /* unknown, or freed already: nothing to do */
+    void* in;
+    if (!qfmu_reg_get(c, &in)) return; /* unknown, or freed already: nothing to do */
+    qfmu_reg_remove(c, NULL);
+    free_instance((qfmu_instance*)in);
     if (c && R.fmi2FreeInstance) R.fmi2FreeInstance(c);
 }
 
@@ -268,5 +353,105 @@ static fmi2Status qfmu_status(fmi2Status s) { return s; }
 #define QFMU_FORWARD(ret, name, params, args, err) \
     EXPORT ret name params { ret g_ = qfmu_guard_##name args; if (g_ != QFMU_GO_ON) return qfmu_status(g_); \
                              return R.name ? qfmu_status(R.name args) : (err); }
-QFMU_FUNCTIONS(QFMU_FORWARD)
+QFMU_PLAIN(QFMU_FORWARD)
 #undef QFMU_FORWARD
+
+/* ---- the calls served directly when the slave is ours (pyslave.h) ------------------------- */
+#define QFMU_RECORD(c, in) qfmu_instance* in; do { void* d_; if (!qfmu_reg_get((c), &d_)) return fmi2Error; \
+                                                      in = (qfmu_instance*)d_; } while (0)
+
+EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[])
+{
+    QFMU_RECORD(c, in);
+    if (!QFMU_ARRAY(vr, n) || !QFMU_ARRAY(v, n)) return fmi2Error;
+    if (in && in->slave) return qfmu_status((fmi2Status)qfmu_slave_set_real(in->slave, vr, n, v));
+    return R.fmi2SetReal ? qfmu_status(R.fmi2SetReal(c, vr, n, v)) : fmi2Error;
+}
+
+EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[])
+{
+    QFMU_RECORD(c, in);
+    if (!QFMU_ARRAY(vr, n) || !QFMU_ARRAY(v, n)) return fmi2Error;
+    if (in && in->slave) return qfmu_status((fmi2Status)qfmu_slave_get_real(in->slave, vr, n, v));
+    return R.fmi2GetReal ? qfmu_status(R.fmi2GetReal(c, vr, n, v)) : fmi2Error;
+}
+
+EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noPrior)
+{
+    QFMU_RECORD(c, in);
+    if (in && in->slave) {
+        int r = qfmu_slave_do_step(in->slave, t, h);
+        in->stepped = 1;
+        if (r == fmi2OK) {
+            in->last_time = t + h;
+        } else if (r == fmi2Discard) { /* PythonFMU: the step refused, the slave wants to end */
+            in->last_time = t;
+            in->terminated = 1;
+        }
+        return qfmu_status((fmi2Status)r);
+    }
+    return R.fmi2DoStep ? qfmu_status(R.fmi2DoStep(c, t, h, noPrior)) : fmi2Error;
+}
+
+/* PythonFMU's reset makes a new Python slave: the direct calls follow it. */
+EXPORT fmi2Status fmi2Reset(fmi2Component c)
+{
+    QFMU_RECORD(c, in);
+    if (!R.fmi2Reset) return fmi2Error;
+    fmi2Status r = R.fmi2Reset(c);
+    if (in && in->slave && !qfmu_slave_retake(in->slave)) in->slave = NULL;
+    return qfmu_status(r);
+}
+
+EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[])
+{
+    fmi2Status g = qfmu_guard_fmi2SetDebugLogging(c, on, n, cat);
+    if (g != QFMU_GO_ON) return qfmu_status(g);
+    QFMU_RECORD(c, in);
+    if (!R.fmi2SetDebugLogging) return fmi2Error;
+    fmi2Status r = R.fmi2SetDebugLogging(c, on, n, cat);
+    if (in && r == fmi2OK) { /* PythonFMU's logger takes both, whatever they are */
+        free_categories(in);
+        in->logging = on != 0;
+        in->categories = n ? (char**)calloc(n, sizeof *in->categories) : NULL;
+        for (size_t i = 0; in->categories && i < n; ++i) {
+            size_t len = strlen(cat[i]) + 1;
+            in->categories[i] = (char*)malloc(len);
+            if (!in->categories[i]) break;
+            memcpy(in->categories[i], cat[i], len);
+            in->n_categories = i + 1;
+        }
+    }
+    return qfmu_status(r);
+}
+
+EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real* v)
+{
+    QFMU_RECORD(c, in);
+    if (!v) return fmi2Error;
+    if (in && in->stepped && k == fmi2LastSuccessfulTime) {
+        *v = in->last_time;
+        return fmi2OK;
+    }
+    return R.fmi2GetRealStatus ? qfmu_status(R.fmi2GetRealStatus(c, k, v)) : fmi2Error;
+}
+
+EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean* v)
+{
+    QFMU_RECORD(c, in);
+    if (!v) return fmi2Error;
+    if (in && in->stepped && k == fmi2Terminated) {
+        *v = in->terminated;
+        return fmi2OK;
+    }
+    return R.fmi2GetBooleanStatus ? qfmu_status(R.fmi2GetBooleanStatus(c, k, v)) : fmi2Error;
+}
+
+/* 1 if the instance's set/get/step calls are served directly (pyslave.h), else 0: a host that
+ * holds Python's GIL may then call them without releasing it (quadfmu's master does). */
+EXPORT int qfmuDirectCalls(fmi2Component c)
+{
+    void* in;
+    return qfmu_reg_get(c, &in) && in && ((qfmu_instance*)in)->slave != NULL;
+}
+#undef QFMU_RECORD

@@ -60,6 +60,7 @@
 #define QFMU_CONFIG "python-runtime/python.cfg"
 
 static int started = 0;            /* 0: not tried, 1: running, -1: failed (message in failure) */
+static void* python_lib = NULL;     /* the library in use: its handle, or QFMU_PROCESS_SCOPE */
 static char failure[8192];
 static char info[2 * QFMU_PATH_MAX + 64]; /* what was used, for a debug message */
 static char trace[8192];           /* every candidate and what became of it */
@@ -284,6 +285,7 @@ static int start(void* py, const char* where, int how, const char* home)
     }
     if (is_init()) {
         snprintf(info, sizeof info, "Python already running in this process (%s)", where);
+        python_lib = py;
         return 1;
     }
     int major = 0, minor = 0;
@@ -317,6 +319,7 @@ static int start(void* py, const char* where, int how, const char* home)
     }
     if (!ok) return 0;
     save_thread(); /* release the GIL: PythonFMU takes it with PyGILState_Ensure */
+    python_lib = py;
     snprintf(info, sizeof info, "Python %.*s started from %s, home %s", (int)strcspn(text, " "), text, where,
              how == START_DEFAULT || !home || !home[0] ? "(its default)" : home);
     return 1;
@@ -595,6 +598,11 @@ int qfmu_python_start(char* err, size_t n)
     if (started == 0) find_and_start();
     if (started != 1) copy_out(err, n, failure);
     return started == 1;
+}
+
+void* qfmu_python_symbol(const char* name)
+{
+    return started == 1 && python_lib ? qfmu_lib_symbol(python_lib, name) : NULL;
 }
 
 const char* qfmu_python_info(void) { return started == 1 ? info : ""; }

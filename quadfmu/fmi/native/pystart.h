@@ -19,6 +19,9 @@
  * calls return the first answer.  1: running; 0: none usable, err says why. */
 int qfmu_python_start(char* err, size_t n);
 
+/* A symbol of the Python library in use (after qfmu_python_start succeeded), or NULL. */
+void* qfmu_python_symbol(const char* name);
+
 /* One line saying which Python is used and how it was started ("" before a success). */
 const char* qfmu_python_info(void);
 
