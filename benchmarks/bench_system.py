@@ -188,8 +188,9 @@ def _master_loop_alone() -> tuple[float, float]:
             set_call="fmi2SetReal", get_call="fmi2GetReal", prefix="fmi2")
         # the trees since issue 22 take their calls from Component.raw_calls: the same
         # do-nothing function, with as many arguments as the real calls get
-        c.raw_calls = (lambda clock, h, c=c: (ok, (None, c.in_vrs, c.n_in, c.in_vals), ok,
-                                              (None, clock, h, 1), ok, (None, c.out_vrs, c.n_out, c.out_vals)))
+        c.raw_calls = (lambda clock, h, c=c: (
+            ok, (None, c.in_vrs, c.n_in, c.in_vals), ok, (None, clock, h, 1),
+            ok, (None, c.out_vrs, c.n_out, c.out_vals)))
     comps["controller"].sources = [(comps["plant"], j) for j in range(6)]
     comps["plant"].sources = ([(comps["controller"], j) for j in range(4)]
                               + [(comps["wind"], j) for j in range(6)])
