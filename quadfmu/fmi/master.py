@@ -381,7 +381,7 @@ def _loop(order: list[Component], recorded: list[tuple[Component, int]],
         # the raw ctypes calls of FMI 2.0 or 3.0 with their arguments prebuilt (Component.raw_calls)
         set_real, set_args, do_step, step_args, get_real, get_args = c.raw_calls(clock, h)
         links = _runs([(index[id(src)], j) for src, j in c.sources])
-        plan.append((k, c, step_args, set_real, set_args, do_step, (), get_real, get_args,
+        plan.append((k, c, step_args, set_real, set_args, do_step, get_real, get_args,
                      c.in_vals, c.n_in, c.out_vals, (c.set_call, f"{c.prefix}DoStep", c.get_call),
                      links))
     stop = STOP
@@ -408,7 +408,7 @@ def _loop(order: list[Component], recorded: list[tuple[Component, int]],
             if stop[0]:
                 raise Interrupted(stop[0], f"at t = {t!r} s")
             if jacobi:
-                for _k, c, _, set_real, set_args, _, _, _, _, in_vals, n_in, _, calls, links in plan:  # noqa: B007
+                for _k, c, _, set_real, set_args, _, _, _, in_vals, n_in, _, calls, links in plan:  # noqa: B007
                     if n_in:
                         vals = []
                         for s, a, b in links:
@@ -418,12 +418,12 @@ def _loop(order: list[Component], recorded: list[tuple[Component, int]],
                         status = set_real(*set_args)
                         if status > 1:
                             raise _FmiCallError(call, status)
-                for _k, c, step_args, _, _, do_step, _, _, _, _, _, _, calls, _ in plan:  # noqa: B007
+                for _k, c, step_args, _, _, do_step, _, _, _, _, _, calls, _ in plan:  # noqa: B007
                     call = calls[1]
                     status = do_step(*step_args)
                     if status > 1:
                         raise _FmiCallError(call, status)
-                for k, c, _, _, _, _, _, get_real, get_args, _, _, out_vals, calls, _ in plan:
+                for k, c, _, _, _, _, get_real, get_args, _, _, out_vals, calls, _ in plan:
                     call = calls[2]
                     status = get_real(*get_args)
                     if status > 1:
@@ -432,7 +432,7 @@ def _loop(order: list[Component], recorded: list[tuple[Component, int]],
                     if not isfinite(sum(vals)):
                         _check_finite(c, t + h)
             else:
-                for (k, c, step_args, set_real, set_args, do_step, _, get_real, get_args, in_vals, n_in,
+                for (k, c, step_args, set_real, set_args, do_step, get_real, get_args, in_vals, n_in,
                      out_vals, calls, links) in plan:
                     if n_in:
                         vals = []

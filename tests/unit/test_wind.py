@@ -390,3 +390,22 @@ def test_wind_imports_only_the_standard_library() -> None:
     assert roots, "the scan found no import at all"
     foreign = {r for r in roots if r not in sys.stdlib_module_names and r != "quadfmu"}
     assert not foreign, f"non-stdlib imports in wind.py: {sorted(foreign)}"
+
+
+def test_gauss_draws_are_the_gauss_calls_bit_for_bit() -> None:
+    """The wind's step draws its deviates in one call (_gauss_draws): the same values and the
+    same generator state (its cached second deviate included) as that many gauss calls."""
+    import random
+
+    from quadfmu.models.wind import _gauss_draws
+
+    for seed in range(12):
+        a, b = random.Random(seed), random.Random(seed)
+        if seed % 2:  # start with a cached deviate
+            a.gauss(0.0, 1.0)
+            b.gauss(0.0, 1.0)
+        for k in (5, 3, 1, 8, 2, 0, 6):
+            expected = [a.gauss(0.0, 1.0) for _ in range(k)]
+            got = _gauss_draws(b, k)
+            assert [x.hex() for x in got] == [x.hex() for x in expected], (seed, k)
+            assert a.getstate() == b.getstate(), (seed, k)
