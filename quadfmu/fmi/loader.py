@@ -170,18 +170,53 @@ CONTAINER_RUNTIME = "libfmpy-container.so"
 CONTAINER_INNER = "resources/container-inner.cfg"
 
 
+def _wrap_container_at(entries: dict[str, bytes], models: list[str], loader: Loader, folder: str,
+                       runtime: str, suffix: str) -> bool:
+    """The container variant ``loader`` in front of FMPy's ``binaries/<folder>/container_fmu<suffix>``
+    (moved beside it as ``runtime``), with the list of inner FMUs it checks first; False when
+    the loader could not be built or the runtime is not there."""
+    name = f"binaries/{folder}/container_fmu{suffix}"
+    if loader.binary is None or name not in entries:
+        return False
+    entries[f"binaries/{folder}/{runtime}"] = entries[name]
+    entries[name] = loader.binary
+    entries[CONTAINER_INNER] = "".join(f"model={m}\n" for m in models).encode()
+    return True
+
+
+def _wrap_at(entries: dict[str, bytes], loader: Loader, folder: str, suffix: str, real_name: str,
+             built_by: str) -> bool:
+    """``loader`` in front of the binary ``binaries/<folder>/<modelIdentifier><suffix>``, which
+    moves beside it as ``real_name``; False when the loader could not be built."""
+    if loader.binary is None:
+        return False
+    cosim = ElementTree.fromstring(entries["modelDescription.xml"]).find("CoSimulation")
+    identifier = cosim.get("modelIdentifier", "") if cosim is not None else ""
+    name = f"binaries/{folder}/{identifier}{suffix}"
+    real = f"binaries/{folder}/{real_name}"
+    if not identifier or name not in entries or real in entries:
+        raise ValueError(f"not an FMU as {built_by} builds them: no {name} to wrap, or {real} "
+                         "is there already")
+    entries[real] = entries[name]
+    entries[name] = loader.binary
+    return True
+
+
+def _add_runtime(entries: dict[str, bytes], bundle) -> None:
+    """The runtime record python.cfg and, given a bundle with files, the bundled interpreter."""
+    from quadfmu.fmi.standalone import CONFIG, RUNTIME, python_record, runtime_config
+
+    entries[CONFIG] = runtime_config(python_record(), bundle)
+    if bundle is not None:
+        for rel, data in bundle.files.items():
+            entries[f"{RUNTIME}/{rel}"] = data
+
+
 def wrap_container(entries: dict[str, bytes], models: list[str]) -> bool:
     """Put the container variant of the loader in front of FMPy's container runtime in a
     container FMU's ``entries``, in place, with the list of inner FMUs it checks first.
     Returns whether it did: not when the loader could not be built."""
-    loader = container_loader()
-    name = "binaries/linux64/container_fmu.so"
-    if loader.binary is None or name not in entries:
-        return False
-    entries[f"binaries/linux64/{CONTAINER_RUNTIME}"] = entries[name]
-    entries[name] = loader.binary
-    entries[CONTAINER_INNER] = "".join(f"model={m}\n" for m in models).encode()
-    return True
+    return _wrap_container_at(entries, models, container_loader(), "linux64", CONTAINER_RUNTIME, ".so")
 
 
 def wrap_binary(entries: dict[str, bytes], loader: Loader, bundle=None) -> bool:
@@ -190,23 +225,9 @@ def wrap_binary(entries: dict[str, bytes], loader: Loader, bundle=None) -> bool:
     :class:`quadfmu.fmi.standalone.Bundle` with files, the bundled interpreter. Returns whether
     it did: not when the loader could not be built. ``binaries/win64`` is left alone
     (docs/interop.md, Windows)."""
-    from quadfmu.fmi.standalone import CONFIG, RUNTIME, python_record, runtime_config
-
-    if loader.binary is None:
+    if not _wrap_at(entries, loader, "linux64", ".so", REAL_BINARY, "PythonFMU 0.7.0"):
         return False
-    cosim = ElementTree.fromstring(entries["modelDescription.xml"]).find("CoSimulation")
-    identifier = cosim.get("modelIdentifier", "") if cosim is not None else ""
-    name = f"binaries/linux64/{identifier}.so"
-    real = f"binaries/linux64/{REAL_BINARY}"
-    if not identifier or name not in entries or real in entries:
-        raise ValueError(f"not an FMU as PythonFMU 0.7.0 builds them: no {name} to wrap, or {real} "
-                         "is there already")
-    entries[real] = entries[name]
-    entries[name] = loader.binary
-    entries[CONFIG] = runtime_config(python_record(), bundle)
-    if bundle is not None:
-        for rel, data in bundle.files.items():
-            entries[f"{RUNTIME}/{rel}"] = data
+    _add_runtime(entries, bundle)
     return True
 
 
@@ -259,14 +280,7 @@ def wrap_container3(entries: dict[str, bytes], models: list[str]) -> bool:
     :data:`CONTAINER_RUNTIME`), which checks every inner FMU's ``binaries/x86_64-linux`` first
     (the same ``resources/container-inner.cfg``). Returns whether it did: not when the loader
     could not be built."""
-    loader = container_loader3()
-    name = f"binaries/{PLATFORM3}/container_fmu.so"
-    if loader.binary is None or name not in entries:
-        return False
-    entries[f"binaries/{PLATFORM3}/{CONTAINER_RUNTIME}"] = entries[name]
-    entries[name] = loader.binary
-    entries[CONTAINER_INNER] = "".join(f"model={m}\n" for m in models).encode()
-    return True
+    return _wrap_container_at(entries, models, container_loader3(), PLATFORM3, CONTAINER_RUNTIME, ".so")
 
 
 def wrap_binary3(entries: dict[str, bytes], loader: Loader, bundle=None) -> bool:
@@ -275,23 +289,9 @@ def wrap_binary3(entries: dict[str, bytes], loader: Loader, bundle=None) -> bool
     goes beside it as :data:`REAL_BINARY3`), with the same runtime record and bundled
     interpreter as :func:`wrap_binary` writes. Returns whether it did: not when the loader
     could not be built. ``binaries/x86_64-windows``: :func:`wrap_binary3_win64`."""
-    from quadfmu.fmi.standalone import CONFIG, RUNTIME, python_record, runtime_config
-
-    if loader.binary is None:
+    if not _wrap_at(entries, loader, PLATFORM3, ".so", REAL_BINARY3, "pythonfmu3 0.3.4"):
         return False
-    cosim = ElementTree.fromstring(entries["modelDescription.xml"]).find("CoSimulation")
-    identifier = cosim.get("modelIdentifier", "") if cosim is not None else ""
-    name = f"binaries/{PLATFORM3}/{identifier}.so"
-    real = f"binaries/{PLATFORM3}/{REAL_BINARY3}"
-    if not identifier or name not in entries or real in entries:
-        raise ValueError(f"not an FMU as pythonfmu3 0.3.4 builds them: no {name} to wrap, or {real} "
-                         "is there already")
-    entries[real] = entries[name]
-    entries[name] = loader.binary
-    entries[CONFIG] = runtime_config(python_record(), bundle)
-    if bundle is not None:
-        for rel, data in bundle.files.items():
-            entries[f"{RUNTIME}/{rel}"] = data
+    _add_runtime(entries, bundle)
     return True
 
 
@@ -430,33 +430,15 @@ def wrap_container_win64(entries: dict[str, bytes], models: list[str]) -> bool:
     """:func:`wrap_container` for ``binaries/win64``: the container variant of the win64 loader
     in front of FMPy's ``container_fmu.dll``, which checks every inner FMU first (the same
     ``resources/container-inner.cfg``). Returns whether it did: not without mingw-w64."""
-    loader = container_loader_win64()
-    name = "binaries/win64/container_fmu.dll"
-    if loader.binary is None or name not in entries:
-        return False
-    entries[f"binaries/win64/{CONTAINER_RUNTIME_WIN64}"] = entries[name]
-    entries[name] = loader.binary
-    entries[CONTAINER_INNER] = "".join(f"model={m}\n" for m in models).encode()
-    return True
+    return _wrap_container_at(entries, models, container_loader_win64(), "win64", CONTAINER_RUNTIME_WIN64,
+                              ".dll")
 
 
 def wrap_binary_win64(entries: dict[str, bytes], loader: Loader) -> bool:
     """Put the win64 loader in front of PythonFMU's win64 DLL in ``entries``, in place, as
     :func:`wrap_binary` does on Linux: PythonFMU's DLL moves to ``binaries/win64/`` +
     :data:`REAL_BINARY_WIN64`. Returns whether it did: not when the loader could not be built."""
-    if loader.binary is None:
-        return False
-    cosim = ElementTree.fromstring(entries["modelDescription.xml"]).find("CoSimulation")
-    identifier = cosim.get("modelIdentifier", "") if cosim is not None else ""
-    name = f"binaries/win64/{identifier}.dll"
-    real = f"binaries/win64/{REAL_BINARY_WIN64}"
-    if not identifier or name not in entries or real in entries:
-        raise ValueError(f"not an FMU as PythonFMU 0.7.0 builds them: no {name} to wrap, or {real} "
-                         "is there already")
-    entries[real] = entries[name]
-    entries[name] = loader.binary
-    return True
-
+    return _wrap_at(entries, loader, "win64", ".dll", REAL_BINARY_WIN64, "PythonFMU 0.7.0")
 
 REAL_BINARY3_WIN64 = "pythonfmu3-export.dll"
 """Where pythonfmu3's own win64 DLL goes, beside the FMI 3.0 win64 loader (it calls itself
@@ -484,14 +466,8 @@ def wrap_container3_win64(entries: dict[str, bytes], models: list[str]) -> bool:
     """:func:`wrap_container3` for ``binaries/x86_64-windows``: the container variant of the FMI
     3.0 win64 loader in front of FMPy's ``container_fmu.dll`` (moved beside it as
     :data:`CONTAINER_RUNTIME_WIN64`). Returns whether it did: not without mingw-w64."""
-    loader = container_loader3_win64()
-    name = f"binaries/{PLATFORM3_WIN64}/container_fmu.dll"
-    if loader.binary is None or name not in entries:
-        return False
-    entries[f"binaries/{PLATFORM3_WIN64}/{CONTAINER_RUNTIME_WIN64}"] = entries[name]
-    entries[name] = loader.binary
-    entries[CONTAINER_INNER] = "".join(f"model={m}\n" for m in models).encode()
-    return True
+    return _wrap_container_at(entries, models, container_loader3_win64(), PLATFORM3_WIN64,
+                              CONTAINER_RUNTIME_WIN64, ".dll")
 
 
 def wrap_binary3_win64(entries: dict[str, bytes], loader: Loader) -> bool:
@@ -500,15 +476,4 @@ def wrap_binary3_win64(entries: dict[str, bytes], loader: Loader) -> bool:
     DLL goes beside it as :data:`REAL_BINARY3_WIN64`). The runtime record :func:`wrap_binary3`
     writes is the same file for both platforms. Returns whether it did: not when the loader
     could not be built."""
-    if loader.binary is None:
-        return False
-    cosim = ElementTree.fromstring(entries["modelDescription.xml"]).find("CoSimulation")
-    identifier = cosim.get("modelIdentifier", "") if cosim is not None else ""
-    name = f"binaries/{PLATFORM3_WIN64}/{identifier}.dll"
-    real = f"binaries/{PLATFORM3_WIN64}/{REAL_BINARY3_WIN64}"
-    if not identifier or name not in entries or real in entries:
-        raise ValueError(f"not an FMU as pythonfmu3 0.3.4 builds them: no {name} to wrap, or {real} "
-                         "is there already")
-    entries[real] = entries[name]
-    entries[name] = loader.binary
-    return True
+    return _wrap_at(entries, loader, PLATFORM3_WIN64, ".dll", REAL_BINARY3_WIN64, "pythonfmu3 0.3.4")
