@@ -13,6 +13,13 @@ FMPy 0.3.32's container has three bugs that are worked around here:
 * The runtime reads container variable k at index k-1, so ``time`` must be the first
   variable.
 * ``parallelDoStep=True`` aborts the process; it stays False.
+
+Its initialization exchanges every connection once, in the configuration's order, and never
+again before the first step (``Container::exitInitializationMode`` in
+``native/container-fmu/container-fmu/src/lib.rs``: one ``updateConnections``, then each inner
+``exitInitializationMode``). The master instead propagates outputs to inputs until nothing
+changes. So the container's connections are written in data-flow order
+(:func:`initialization_order`): with it, the one pass reaches the master's values.
 """
 
 from __future__ import annotations
@@ -96,6 +103,43 @@ FLIGHT_EXPOSED_OUTPUTS = (
 """The flight container's outputs."""
 
 
+STATE_OUTPUTS_AT_START = frozenset({"QuadrotorPlant"})
+"""Models whose outputs in initialization mode are their initial state alone, whatever their
+inputs (``QuadrotorPlant._initial_outputs`` returns ``core.outputs()``): where
+:func:`initialization_order` breaks the loop. Every other model computes its initial outputs
+from its inputs."""
+
+
+def initialization_order(sysdef: SystemDef) -> tuple[tuple[str, str, str, str], ...]:
+    """The system's connections in the order FMPy's container exchanges them once at
+    initialization, so that this one pass gives what the master's propagation converges to.
+
+    A component's connections come after those that feed it: the components are sorted
+    topologically (ties in the system's component order) over the connections, leaving out
+    those into a model of :data:`STATE_OUTPUTS_AT_START`, and the connections follow their
+    source's place, in the system's order within one source. In the sensed stand that is plant,
+    wind, sensors, controller: the controller's rotor commands reach the plant after the
+    sensors' first readings have reached the controller (in the system's order they went first,
+    and the plant flew its first step on its start values). A loop that no such model breaks
+    is a :class:`BuildError`."""
+    names = list(sysdef.components)
+    feeds = {n: set() for n in names}
+    for a, _, b, _ in sysdef.connections:
+        if a != b and sysdef.components[b] not in STATE_OUTPUTS_AT_START:
+            feeds[b].add(a)
+    placed: list[str] = []
+    while len(placed) < len(names):
+        ready = [n for n in names if n not in placed and feeds[n] <= set(placed)]
+        if not ready:
+            loop = ", ".join(n for n in names if n not in placed)
+            raise BuildError(f"container: the connections among {loop} form a loop that no "
+                             "component with state-only initial outputs breaks; FMPy's container "
+                             "exchanges once at initialization and cannot resolve it")
+        placed.append(ready[0])
+    rank = {n: i for i, n in enumerate(placed)}
+    return tuple(sorted(sysdef.connections, key=lambda c: rank[c[0]]))
+
+
 def build_container(fmus: dict[str, Path], target: Path, stop_time: float | None = None,
                     step: float = STEP, sysdef: SystemDef = SYSTEMS["stand"], fmi3: bool = False) -> Path:
     """Write the container FMU of a system (default: the stand) from its built FMUs.
@@ -123,8 +167,9 @@ def build_container(fmus: dict[str, Path], target: Path, stop_time: float | None
 
     components, variables = {}, {}
     starts = {}
+    ordered = initialization_order(sysdef)
     digest = hashlib.sha256(repr((exposed_outputs, exposed_parameters, sysdef.parameters,
-                                  stop_time, step)).encode())
+                                  stop_time, step, ordered)).encode())
     for comp, model in sysdef.components.items():
         path = Path(fmus[comp])
         if not path.is_file():
@@ -166,7 +211,7 @@ def build_container(fmus: dict[str, Path], target: Path, stop_time: float | None
         mappings[mv] = [(components[comp], variables[comp][name])]
     connections = [Connection(components[a], [retyped(variables[a][ac])],
                               components[b], [retyped(variables[b][bc])])
-                   for a, ac, b, bc in sysdef.connections]
+                   for a, ac, b, bc in ordered]
     # the runtime checks this token against its configuration: derive it from the content
     token = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, digest.hexdigest())) + "}"
     md = ModelDescription(

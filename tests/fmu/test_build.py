@@ -160,3 +160,38 @@ def test_the_containers_embed_their_inner_fmus_whole(built):
                 continue  # not in this system
             missing = [n for n in inner if f"resources/{model}/{n}" not in names]
             assert missing == [], (sysdef_name, model, missing[:3])
+
+
+def test_the_containers_exchange_in_data_flow_order_at_initialization(built):
+    """FMPy's container exchanges each connection once at initialization, in the order of its
+    container.json: no connection into a component may come after one out of it (the plant,
+    whose initial outputs are its state, excepted), or the one pass misses the master's values."""
+    import json
+
+    from quadfmu.fmi.container import STATE_OUTPUTS_AT_START
+    from quadfmu.fmi.packaging import SYSTEMS
+
+    for name, (_, box) in built.systems.items():
+        with zipfile.ZipFile(box) as zf:
+            config = json.loads(zf.read("resources/container.json"))
+        comps = [c["name"] for c in config["components"]]
+        pairs = [(comps[c["srcComponent"]], comps[c["dstComponent"]]) for c in config["connections"]]
+        assert len(pairs) == len(SYSTEMS[name].connections), name
+        late = [(pairs[i], pairs[j]) for i in range(len(pairs)) for j in range(i + 1, len(pairs))
+                if pairs[j][1] == pairs[i][0]
+                and SYSTEMS[name].components[pairs[i][0]] not in STATE_OUTPUTS_AT_START]
+        assert late == [], name
+        sources = list(dict.fromkeys(a for a, _ in pairs))
+        if name == "stand_sensed":
+            assert sources == ["plant", "wind", "sensors", "controller"]
+
+
+def test_a_loop_the_container_cannot_initialize_is_refused():
+    from quadfmu.fmi.container import initialization_order
+    from quadfmu.fmi.packaging import SYSTEMS, BuildError
+
+    stand = SYSTEMS["stand_sensed"]
+    looped = dataclasses.replace(stand, components={**stand.components, "plant": "SomeOtherPlant"})
+    with pytest.raises(BuildError, match="plant, controller, sensors form a loop"):
+        initialization_order(looped)
+    assert sorted(initialization_order(stand)) == sorted(stand.connections)

@@ -79,10 +79,12 @@ def test_cli_runs_the_sensed_systems_and_both_engines_agree(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("system", ["stand_sensed", "flight_sensed"])
-def test_fmpy_simulate_runs_the_sensed_containers(built, tmp_path, system):
-    """The containers run under ``fmpy simulate`` and stay near the Jacobi engine. (Unlike the
-    stand's and the flight's containers they are not bit-identical to it: FMPy's container
-    gives the plant's outputs about one step later here; docs/design.md, "The sensed systems".)"""
+def test_fmpy_simulate_runs_the_sensed_containers_bit_for_bit_like_the_jacobi_engine(built, tmp_path, system):
+    """The containers under ``fmpy simulate`` give every output the Jacobi engine gives, bit
+    for bit (FMPy's CSV writes each float64 as its shortest round-trip text). They did not
+    while the container's connections kept the system's order: FMPy's runtime exchanges them
+    once at initialization, and the plant flew its first step on its start values
+    (docs/design.md, "The sensed systems"; quadfmu.fmi.container.initialization_order)."""
     import csv
 
     import numpy as np
@@ -97,7 +99,8 @@ def test_fmpy_simulate_runs_the_sensed_containers(built, tmp_path, system):
     header = [h.strip('"') for h in rows[0]]
     data = np.array([[float(x) for x in r] for r in rows[1:]])
     assert {"sensors.theta_meas", "sensors.att_error", "plant.theta"} <= set(header)
-    assert data.shape[0] == 1001 and np.all(np.isfinite(data))
     ref = simulate_direct(scenario_for(system), stop_time=1.0, algorithm="jacobi")
-    theta = data[:, header.index("plant.theta")]
-    assert np.max(np.abs(theta - ref.array("plant.theta"))) < 0.05  # rad, over the first second
+    assert data.shape == (len(ref), len(header)) == (1001, len(header))
+    differ = [n for i, n in enumerate(header)
+              if n != "time" and data[:, i].tobytes() != ref.array(n).tobytes()]
+    assert differ == []
