@@ -141,7 +141,8 @@ def initialization_order(sysdef: SystemDef) -> tuple[tuple[str, str, str, str], 
 
 
 def build_container(fmus: dict[str, Path], target: Path, stop_time: float | None = None,
-                    step: float = STEP, sysdef: SystemDef = SYSTEMS["stand"], fmi3: bool = False) -> Path:
+                    step: float = STEP, sysdef: SystemDef = SYSTEMS["stand"], fmi3: bool = False,
+                    outputs: tuple[tuple[str, str, str, str], ...] | None = None) -> Path:
     """Write the container FMU of a system (default: the stand) from its built FMUs.
 
     The system's own parameter settings (the flight plant off the stand, ...) become
@@ -150,12 +151,18 @@ def build_container(fmus: dict[str, Path], target: Path, stop_time: float | None
     ``fmi3``: an FMI 3.0 container of the FMI 3.0 FMUs (FMPy 0.3.32's runtime exports both
     versions' functions and loads each inner FMU by its ``fmiMajorVersion``), with FMI 3.0's
     platform folders. The FMI 3.0 loader's container variant is in front of the runtime, as in
-    the FMI 2.0 container (x86_64-linux; x86_64-windows with mingw-w64)."""
+    the FMI 2.0 container (x86_64-linux; x86_64-windows with mingw-w64).
+
+    ``outputs``: (component, variable, unit, description) rows to expose in place of the
+    system's own (:data:`EXPOSED_OUTPUTS` and the others), e.g. every output of every component
+    for a comparison with the master."""
     stop_time = sysdef.stop_time if stop_time is None else stop_time
     flight = sysdef.name != "stand"
     exposed_outputs = FLIGHT_EXPOSED_OUTPUTS if "position" in sysdef.components else EXPOSED_OUTPUTS
     if "sensors" in sysdef.components:
         exposed_outputs = exposed_outputs + SENSED_EXPOSED_OUTPUTS
+    if outputs is not None:
+        exposed_outputs = tuple(outputs)
     exposed_parameters = EXPOSED_PARAMETERS + tuple(
         (key.partition(".")[0], key.partition(".")[2], None, "System setting")
         for key in sysdef.parameters)

@@ -77,30 +77,45 @@ def test_cli_runs_the_sensed_systems_and_both_engines_agree(tmp_path):
     assert b"sensors.theta_meas" in outs[0].splitlines()[0]
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("system", ["stand_sensed", "flight_sensed"])
-def test_fmpy_simulate_runs_the_sensed_containers_bit_for_bit_like_the_jacobi_engine(built, tmp_path, system):
-    """The containers under ``fmpy simulate`` give every output the Jacobi engine gives, bit
-    for bit (FMPy's CSV writes each float64 as its shortest round-trip text). They did not
-    while the container's connections kept the system's order: FMPy's runtime exchanges them
-    once at initialization, and the plant flew its first step on its start values
-    (docs/design.md, "The sensed systems"; quadfmu.fmi.container.initialization_order)."""
+def _fmpy_simulate(box: Path, tmp_path: Path):
+    """``fmpy simulate`` of a container for 1 s at 1 ms: the header and the float64 rows (its
+    CSV writes each float64 as its shortest round-trip text, so the bits survive)."""
     import csv
 
     import numpy as np
 
-    _, box = built.systems[system]
-    out = tmp_path / "box.csv"
+    out = tmp_path / f"{box.stem}.csv"
     subprocess.run([str(Path(sys.executable).parent / "fmpy"), "simulate", str(box),
                     "--output-interval", "0.001", "--stop-time", "1", "--output-file", str(out)],
                    check=True, capture_output=True, cwd=tmp_path)
     with out.open() as fh:
         rows = list(csv.reader(fh))
-    header = [h.strip('"') for h in rows[0]]
-    data = np.array([[float(x) for x in r] for r in rows[1:]])
-    assert {"sensors.theta_meas", "sensors.att_error", "plant.theta"} <= set(header)
+    return [h.strip('"') for h in rows[0]], np.array([[float(x) for x in r] for r in rows[1:]])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("system", ["stand_sensed", "flight_sensed"])
+def test_fmpy_simulate_runs_the_sensed_containers_bit_for_bit_like_the_jacobi_engine(built, tmp_path, system):
+    """The shipped container, and one of the same system that exposes every output of every
+    component, give under ``fmpy simulate`` what the Jacobi engine gives, bit for bit. They did
+    not while the container's connections kept the system's order: FMPy's runtime exchanges
+    them once at initialization, and the plant flew its first step on its start values
+    (docs/design.md, "The sensed systems"; quadfmu.fmi.container.initialization_order)."""
+    from quadfmu.fmi.container import build_container
+    from quadfmu.fmi.packaging import SYSTEMS, load_component
+
+    sysdef = SYSTEMS[system]
+    every = tuple((comp, row.name, row.unit, row.description)
+                  for comp, model in sysdef.components.items()
+                  for row in load_component(model).VARIABLES if row.causality == "output")
+    full = build_container(built.fmus, tmp_path / f"{sysdef.container}Full.fmu", sysdef=sysdef,
+                           outputs=every)
     ref = simulate_direct(scenario_for(system), stop_time=1.0, algorithm="jacobi")
-    assert data.shape == (len(ref), len(header)) == (1001, len(header))
-    differ = [n for i, n in enumerate(header)
-              if n != "time" and data[:, i].tobytes() != ref.array(n).tobytes()]
-    assert differ == []
+    for box, expect in ((built.systems[system][1], None), (full, len(every) + 1)):
+        header, data = _fmpy_simulate(box, tmp_path)
+        assert {"sensors.theta_meas", "sensors.att_error", "plant.theta"} <= set(header)
+        assert data.shape == (len(ref), len(header)) and len(ref) == 1001
+        assert expect is None or len(header) == expect == len(ref.names)
+        differ = [n for i, n in enumerate(header)
+                  if n != "time" and data[:, i].tobytes() != ref.array(n).tobytes()]
+        assert differ == [], box.name
