@@ -9,7 +9,8 @@ measurement (the order alternating), ``--repeat`` times each: the best wall time
 best CPU time of each are kept, so a passing load hits both trees alike. The machine's load
 (``os.getloadavg``) is printed before and after. Timed, for the stand's default scenario:
 
-* the direct engine; the FMPy master (``simulate_system``), Gauss-Seidel and Jacobi;
+* the direct engine; the FMPy master (``simulate_system``), Gauss-Seidel and Jacobi; the
+  sensed stand through the master (issue 18; in the trees that have it);
 * ``quadfmu simulate`` with the CSV written: in process (``cli.main``) and as a whole process
   (with its peak memory);
 * ``fmpy.ssp.simulate_ssp`` (once: it is slow) and the container FMU through FMPy's
@@ -215,7 +216,9 @@ def child_build(tree: Path, out: Path) -> None:
     from quadfmu.fmi.build import build_all
 
     built = build_all(out / "fmus", out / "ssp", container=True, log=lambda *_: None)
-    print(json.dumps({"ssp": str(built.ssp), "container": str(built.container)}))
+    sensed = getattr(built, "systems", {}).get("stand_sensed")  # since issue 18
+    print(json.dumps({"ssp": str(built.ssp), "container": str(built.container),
+                      "sensed": str(sensed[0]) if sensed else None}))
 
 
 def child_serve(tree: Path, built: dict, work: Path) -> None:
@@ -261,13 +264,16 @@ def child_serve(tree: Path, built: dict, work: Path) -> None:
         "part: models": _models_loop,
         "part: master loop": _master_loop_alone,
     }
+    if built.get("sensed"):  # the stand with sensors and motors (issue 18): the new tree only
+        runs["FMPy master, sensed stand (Gauss-Seidel)"] = lambda: _timed(
+            lambda: simulate_system(built["sensed"], **quiet))
     for line in sys.stdin:
         name = line.strip()
         if name == "part: slaves":
             real, drive = _adapter_loops(tree)
             out = {"part: slaves": real, "part: slaves' driving loop": drive}
         else:
-            out = {name: runs[name]()}
+            out = {name: runs[name]()} if name in runs else {}
         print(json.dumps(out), flush=True)
 
 
@@ -300,7 +306,8 @@ def child_campaign(tree: Path, built: dict, runs: int) -> None:
 
 
 # --------------------------------------------------------------------------- the parent
-MEASURED = ("direct engine", "FMPy master (Gauss-Seidel)", "FMPy master (Jacobi)",
+SENSED = "FMPy master, sensed stand (Gauss-Seidel)"
+MEASURED = ("direct engine", "FMPy master (Gauss-Seidel)", "FMPy master (Jacobi)", SENSED,
             "quadfmu simulate, CSV, in process", "container, fmpy simulate_fmu", "part: master setup",
             "part: models", "part: slaves", "part: master loop")
 
@@ -497,9 +504,19 @@ def report(best: dict, load_before, load_after, args, fmusim: str | None) -> Non
         if k in new:
             print(f"{k:<{width}} old {old[k]:7.1f} new {new[k]:7.1f}   new/old {new[k] / old[k]:.2f}")
     print()
+    if SENSED in new:
+        (wn, cn), (ws, cs) = new["FMPy master (Gauss-Seidel)"], new[SENSED]
+        print(f"{SENSED} (new tree only): wall {ws:.3f} s ({SIM_TIME / ws:.1f}x), CPU {cs:.3f} s; "
+              f"sensed / stand through the master: wall {ws / wn:.2f}, CPU {cs / cn:.2f}")
     targets = (("FMPy master (Gauss-Seidel)", 30.0), ("quadfmu simulate, CSV, in process", 25.0),
-               ("direct engine", 80.0))
+               ("direct engine", 80.0), (SENSED, 15.0))
     for k, target in targets:
+        if k not in old:
+            if k in new:
+                x = SIM_TIME / new[k][0]
+                print(f"target: {k} >= {target:g}x real time: {x:.1f}x "
+                      f"({'met' if x >= target else 'NOT met'} at this load)")
+            continue
         x = SIM_TIME / new[k][0]
         print(f"target: {k} >= {target:g}x real time: {x:.1f}x "
               f"({'met' if x >= target else 'NOT met'} at this load; old {SIM_TIME / old[k][0]:.1f}x)")
@@ -527,6 +544,8 @@ def markdown(best: dict, load, args) -> None:
         if k in new and k in old:
             print(f"| {label} | {x(old, k)} | {x(new, k)} | {new[k][0] / old[k][0]:.2f} | "
                   f"{new[k][1] / old[k][1]:.2f} | {target} |")
+    if SENSED in new and SENSED not in old:
+        print(f"| FMPy master, the sensed stand (issue 18) | — | {x(new, SENSED)} | | | ≥ 15x |")
     m, d, ssp = "FMPy master (Gauss-Seidel)", "direct engine", "fmpy.ssp.simulate_ssp"
     print(f"| master / direct engine, wall | {old[m][0] / old[d][0]:.2f} | {new[m][0] / new[d][0]:.2f} "
           "| | | ≤ 3 |")
