@@ -109,6 +109,7 @@ class Quadrotor:
         if p.on_stand:
             self._state[3:6] = [0.0, 0.0, 0.0]
         self._substeps_for: dict[float, tuple[int, float]] = {}
+        self._constants = _rk4_constants(p)
         # motors, faults, body-rate drag: None (the default) keeps the plain RK4 below
         self._extra = initial_extra(p) if active(p) else None
 
@@ -202,30 +203,36 @@ class Quadrotor:
             self._state, self._extra = motors_step(self.params, self._state, self._extra,
                                                    inputs, n, dt, h)
             return
-        self._state = _rk4(self.params, self._state, inputs, n, dt)
+        self._state = _rk4(self.params, self._state, inputs, n, dt, self._constants)
+
+
+def _rk4_constants(pr: PlantParams) -> tuple:
+    """What :func:`_rk4` takes from the parameters, computed once per parameter set (they are
+    frozen): each value is the expression ``_rk4`` evaluated on every call before, so the
+    arithmetic is unchanged (``pr.d * pr.b * x`` is ``(pr.d * pr.b) * x``)."""
+    m = pr.m
+    ix, iy, iz = pr.Ix, pr.Iy, pr.Iz
+    kmx, kmy, kmz = pr.Kmx, pr.Kmy, pr.Kmz
+    return (m, pr.b, pr.Jp, pr.d * pr.b, pr.k, ix, iy, iz, (iz - iy), (ix - iz), (iy - ix), kmx, kmy, kmz,
+            kmx != 0.0 or kmy != 0.0 or kmz != 0.0, not pr.on_stand, pr.Kdx / m, pr.Kdy / m, pr.Kdz / m,
+            pr.g, COS_THETA_FLOOR * COS_THETA_FLOOR)
 
 
 def _rk4(pr: PlantParams, state: list[float], inputs: tuple[float, ...] | list[float],
-         n: int, dt: float) -> list[float]:
+         n: int, dt: float, constants: tuple | None = None) -> list[float]:
     """``n`` RK4 steps of ``dt``: the right-hand side of :meth:`Quadrotor.derivatives`
-    written out with locals, since this is the hot loop of every simulation."""
+    written out with locals, since this is the hot loop of every simulation. ``constants``:
+    :func:`_rk4_constants` of ``pr`` (computed here when not given)."""
     o1, o2, o3, o4, wx, wy, wz, twx, twy, twz = inputs
     s1, s2, s3, s4 = o1 * o1, o2 * o2, o3 * o3, o4 * o4
-    m = pr.m
-    thrust_m = pr.b * (s1 + s2 + s3 + s4) / m
-    jw = pr.Jp * (o1 - o2 + o3 - o4)
+    (m, b, jp, db, kk, ix, iy, iz, kyz, kxz, kyx, kmx, kmy, kmz, drag, free, kdx, kdy, kdz, g,
+     floor2) = constants if constants is not None else _rk4_constants(pr)
+    thrust_m = b * (s1 + s2 + s3 + s4) / m
+    jw = jp * (o1 - o2 + o3 - o4)
     # constant parts of the body torques (rotors, eq. 16, and wind, eq. 18)
-    c_x = pr.d * pr.b * (s2 - s4) + twx
-    c_y = pr.d * pr.b * (s1 - s3) + twy
-    c_z = pr.k * (s1 + s3 - s2 - s4) + twz
-    ix, iy, iz = pr.Ix, pr.Iy, pr.Iz
-    kyz, kxz, kyx = (iz - iy), (ix - iz), (iy - ix)
-    kmx, kmy, kmz = pr.Kmx, pr.Kmy, pr.Kmz
-    drag = kmx != 0.0 or kmy != 0.0 or kmz != 0.0
-    free = not pr.on_stand
-    kdx, kdy, kdz = pr.Kdx / m, pr.Kdy / m, pr.Kdz / m
-    g = pr.g
-    floor2 = COS_THETA_FLOOR * COS_THETA_FLOOR
+    c_x = db * (s2 - s4) + twx
+    c_y = db * (s1 - s3) + twy
+    c_z = kk * (s1 + s3 - s2 - s4) + twz
 
     x, y, z, vx, vy, vz, qw, qx, qy, qz, p, q, r = state
     h2 = 0.5 * dt
