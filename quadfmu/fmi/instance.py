@@ -202,7 +202,7 @@ class Component:
         self._clock = clock  # kept alive with the component
         self._h = ctypes.c_double(h)
         lib = self.slave.dll
-        direct = getattr(lib, "qfmuDirectCalls", None) if not self.fmi3 else None
+        direct = getattr(lib, "qfmuDirectCalls", None)
         if direct is not None:
             direct.argtypes, direct.restype = [ctypes.c_void_p], ctypes.c_int
         raw = ctypes.PyDLL(lib._name) if direct is not None and direct(comp) == 1 else ctypes.CDLL(lib._name)

@@ -20,14 +20,15 @@ import numpy as np
 import pytest
 
 DRIVER = Path(__file__).with_name("direct_calls_driver.py")
+DRIVER3 = Path(__file__).with_name("direct_calls_driver3.py")
 
 
-def transcript(fmu: Path, tmp_path: Path, direct: bool) -> list:
+def transcript(fmu: Path, tmp_path: Path, direct: bool, driver: Path = DRIVER) -> list:
     env = {**os.environ, "TMPDIR": str(tmp_path)}
     env.pop("QUADFMU_DIRECT_CALLS", None)
     if not direct:
         env["QUADFMU_DIRECT_CALLS"] = "0"
-    proc = subprocess.run([sys.executable, str(DRIVER), str(fmu)], env=env, capture_output=True,
+    proc = subprocess.run([sys.executable, str(driver), str(fmu)], env=env, capture_output=True,
                           text=True, timeout=300, cwd=tmp_path)
     assert proc.returncode == 0, f"the host died (exit {proc.returncode}):\n{proc.stderr[-2000:]}"
     line = next(x for x in proc.stdout.splitlines() if x.startswith("TRANSCRIPT "))
@@ -54,6 +55,26 @@ def test_direct_calls_answer_what_pythonfmu_answers(built, tmp_path, component):
         assert any("[setReal] PyObject_CallMethod" in e[4] for e in fatal)
         assert any(e[0] == "log" and "is not finite" in e[4] for e in strip)
     assert ["terminated", 1] in strip and ["lastSuccessfulTime", "nan"] in strip
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("component", ["plant", "controller"])
+def test_fmi3_direct_calls_answer_what_pythonfmu3_answers(built3, tmp_path, component):
+    """The FMI 3.0 front end serves fmi3SetFloat64/GetFloat64/DoStep the same way, with
+    pythonfmu3's (cppfmu's) semantics: its step results (status, terminateSimulation), its
+    lastSuccessfulTime, its logger's debug flag and category filter."""
+    fmu = built3.fmus3[component]
+    served = transcript(fmu, tmp_path, direct=True, driver=DRIVER3)
+    forwarded = transcript(fmu, tmp_path, direct=False, driver=DRIVER3)
+    assert [e for e in served if e[0] == "direct"] == [["direct", 1]] * 2
+    assert [e for e in forwarded if e[0] == "direct"] == [["direct", 0]] * 2
+    strip = [e for e in served if e[0] != "direct"]
+    assert strip == [e for e in forwarded if e[0] != "direct"]
+    kinds = {(e[0], e[1]) for e in strip if e[0] in ("set", "get", "step")}
+    assert {("set", 3), ("get", 3), ("step", 3), ("step", 0), ("get", 0)} <= kinds
+    fatal = [e for e in strip if e[0] == "log" and e[1] == 4]
+    assert any("[setFloat64] PyObject_CallMethod" in e[3] for e in fatal)
+    assert any("[getFloat64] PyObject_CallMethod" in e[3] for e in fatal)
     assert list(tmp_path.iterdir()) == []
 
 

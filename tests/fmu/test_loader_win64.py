@@ -220,7 +220,8 @@ def test_the_fmi3_win64_loader_is_reproducible_and_exports_what_pythonfmu3s_dll_
     assert "python3.dll" in real_imports  # why pythonfmu3's DLL alone loads only beside a Python
     fmi3 = {name for name in real_exported if name.startswith("fmi3")}
     assert len(fmi3) == 75  # every function of FMI 3.0 (fmi3FunctionTypes.h)
-    assert exported == fmi3 | {"finalizePythonInterpreter", "qfmuProbe"}  # qfmuProbe: for a container
+    # qfmuProbe: for a container; qfmuDirectCalls: for a host that keeps the GIL (quadfmu's master)
+    assert exported == fmi3 | {"finalizePythonInterpreter", "qfmuProbe", "qfmuDirectCalls"}
 
 
 @needs_mingw
@@ -240,7 +241,8 @@ def test_the_fmi3_containers_have_the_win64_container_loader_in_front_of_fmpys_d
         _, ours = pe_imports_and_exports(loader.binary, tmp_path)
         _, theirs = pe_imports_and_exports(runtime, tmp_path)
         fmi3 = {n for n in theirs if n.startswith("fmi3")}
-        assert len(fmi3) == 75 and ours == fmi3 | {"finalizePythonInterpreter", "qfmuProbe"}, name
+        extra = {"finalizePythonInterpreter", "qfmuProbe", "qfmuDirectCalls"}
+        assert len(fmi3) == 75 and ours == fmi3 | extra, name
 
 
 def test_without_mingw_the_fmi3_loader_gives_the_fmi2_note_said_once(tmp_path):

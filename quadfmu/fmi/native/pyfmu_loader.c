@@ -239,8 +239,9 @@ static void free_instance(qfmu_instance* in)
 
 #ifndef QFMU_CONTAINER
 /* PythonFMU's logger: only when logging is on, and then only the categories asked for. */
-static void instance_log(void* context, int status, const char* category, const char* message)
+static void instance_log(void* context, int status, const char* category, const char* message, int debug)
 {
+    (void)debug; /* PythonFMU 0.7.0's messages have no debug flag */
     qfmu_instance* in = (qfmu_instance*)context;
     if (!in->logging) return;
     if (in->n_categories) {
@@ -252,7 +253,7 @@ static void instance_log(void* context, int status, const char* category, const 
 }
 
 static const qfmu_slave_names NAMES = {"set_real", "get_real", "do_step", "[setReal] PyObject_CallMethod",
-                                       "[getReal] PyObject_CallMethod", "[doStep] PyObject_CallMethod"};
+                                       "[getReal] PyObject_CallMethod", "[doStep] PyObject_CallMethod", 0};
 #endif
 
 static qfmu_instance* new_instance(fmi2String name, const fmi2CallbackFunctions* functions, fmi2Boolean loggingOn)
@@ -364,7 +365,7 @@ EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], si
 {
     QFMU_RECORD(c, in);
     if (!QFMU_ARRAY(vr, n) || !QFMU_ARRAY(v, n)) return fmi2Error;
-    if (in && in->slave) return qfmu_status((fmi2Status)qfmu_slave_set_real(in->slave, vr, n, v));
+    if (in && in->slave) return qfmu_status((fmi2Status)qfmu_slave_set_real(in->slave, vr, n, v, n));
     return R.fmi2SetReal ? qfmu_status(R.fmi2SetReal(c, vr, n, v)) : fmi2Error;
 }
 
@@ -372,7 +373,7 @@ EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], si
 {
     QFMU_RECORD(c, in);
     if (!QFMU_ARRAY(vr, n) || !QFMU_ARRAY(v, n)) return fmi2Error;
-    if (in && in->slave) return qfmu_status((fmi2Status)qfmu_slave_get_real(in->slave, vr, n, v));
+    if (in && in->slave) return qfmu_status((fmi2Status)qfmu_slave_get_real(in->slave, vr, n, v, n));
     return R.fmi2GetReal ? qfmu_status(R.fmi2GetReal(c, vr, n, v)) : fmi2Error;
 }
 
@@ -380,7 +381,8 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolea
 {
     QFMU_RECORD(c, in);
     if (in && in->slave) {
-        int r = qfmu_slave_do_step(in->slave, t, h);
+        int terminate = 0; /* PythonFMU 0.7.0: not asked */
+        int r = qfmu_slave_do_step(in->slave, t, h, &terminate);
         in->stepped = 1;
         if (r == fmi2OK) {
             in->last_time = t + h;

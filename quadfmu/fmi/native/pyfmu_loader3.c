@@ -50,10 +50,12 @@
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "fmi3PlatformTypes.h"
 #include "fmi3FunctionTypes.h"
+#include "pyslave.h"
 #include "pystart.h"
 #include "qfmu_platform.h"
 
@@ -85,14 +87,11 @@
 #define EXPORT QFMU_EXPORT
 
 /* ---- the forwarded functions: X(return type, name, parameters, arguments, value if not loaded) */
-#define QFMU_FUNCTIONS3(X) \
-    X(fmi3Status, fmi3SetDebugLogging, (fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories, const fmi3String categories[]), (instance, loggingOn, nCategories, categories), fmi3Error) \
+#define QFMU_PLAIN3(X) \
     X(fmi3Status, fmi3ExitInitializationMode, (fmi3Instance instance), (instance), fmi3Error) \
     X(fmi3Status, fmi3EnterEventMode, (fmi3Instance instance), (instance), fmi3Error) \
     X(fmi3Status, fmi3Terminate, (fmi3Instance instance), (instance), fmi3Error) \
-    X(fmi3Status, fmi3Reset, (fmi3Instance instance), (instance), fmi3Error) \
     X(fmi3Status, fmi3GetFloat32, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Float32 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
-    X(fmi3Status, fmi3GetFloat64, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Float64 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
     X(fmi3Status, fmi3GetInt8, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Int8 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
     X(fmi3Status, fmi3GetUInt8, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3UInt8 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
     X(fmi3Status, fmi3GetInt16, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Int16 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
@@ -106,7 +105,6 @@
     X(fmi3Status, fmi3GetBinary, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, size_t valueSizes[], fmi3Binary values[], size_t nValues), (instance, valueReferences, nValueReferences, valueSizes, values, nValues), fmi3Error) \
     X(fmi3Status, fmi3GetClock, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Clock values[]), (instance, valueReferences, nValueReferences, values), fmi3Error) \
     X(fmi3Status, fmi3SetFloat32, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Float32 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
-    X(fmi3Status, fmi3SetFloat64, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Float64 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
     X(fmi3Status, fmi3SetInt8, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Int8 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
     X(fmi3Status, fmi3SetUInt8, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3UInt8 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
     X(fmi3Status, fmi3SetInt16, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Int16 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
@@ -154,6 +152,13 @@
     X(fmi3Status, fmi3EnterStepMode, (fmi3Instance instance), (instance), fmi3Error) \
     X(fmi3Status, fmi3GetOutputDerivatives, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Int32 orders[], fmi3Float64 values[], size_t nValues), (instance, valueReferences, nValueReferences, orders, values, nValues), fmi3Error) \
     X(fmi3Status, fmi3ActivateModelPartition, (fmi3Instance instance, fmi3ValueReference clockReference, fmi3Float64 activationTime), (instance, clockReference, activationTime), fmi3Error)
+/* written out below: served directly (pyslave.h) when the slave is ours, or followed */
+#define QFMU_SERVED3(X) \
+    X(fmi3Status, fmi3SetDebugLogging, (fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories, const fmi3String categories[]), (instance, loggingOn, nCategories, categories), fmi3Error) \
+    X(fmi3Status, fmi3Reset, (fmi3Instance instance), (instance), fmi3Error) \
+    X(fmi3Status, fmi3GetFloat64, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Float64 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
+    X(fmi3Status, fmi3SetFloat64, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Float64 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error)
+#define QFMU_FUNCTIONS3(X) QFMU_PLAIN3(X) QFMU_SERVED3(X)
 
 static struct {
 #define QFMU_FIELD(ret, name, params, args, err) ret(*name) params;
@@ -218,8 +223,123 @@ static void load(void)
              "fmi3EnterInitializationMode, fmi3DoStep and fmi3SetFloat64", QFMU_REAL_WHAT3, QFMU_REAL_BINARY3);
         return;
     }
+#ifndef QFMU_CONTAINER
+    qfmu_slave_bind(); /* the direct calls (pyslave.h); without them every call is forwarded */
+#endif
     __atomic_store_n(&R.fmi3InstantiateCoSimulation, inst, __ATOMIC_RELEASE);
     state = 1;
+}
+
+/* ---- the loader's record of an instance, for the direct calls ----------------------------- */
+/* What they need to answer as pythonfmu3 (its cppfmu layer) would: the host's logger and
+ * cppfmu's logger settings (debug logging: loggingOn, then fmi3SetDebugLogging; the categories
+ * of fmi3SetDebugLogging).  Kept in a list under the registry lock (qfmu_platform.h). */
+typedef struct {
+    fmi3Instance instance;
+    qfmu_slave* slave; /* NULL: every call is forwarded */
+    fmi3LogMessageCallback log;
+    fmi3InstanceEnvironment env;
+    int debug_logging;
+    char** categories;
+    size_t n_categories;
+} qfmu_instance3;
+
+static qfmu_instance3** records = NULL;
+static size_t n_records = 0;
+#ifndef QFMU_CONTAINER
+static size_t cap_records = 0;
+#endif
+
+static qfmu_instance3* record_of(fmi3Instance instance)
+{
+    qfmu_instance3* found = NULL;
+    qfmu_registry_lock();
+    for (size_t i = 0; i < n_records && instance; ++i)
+        if (records[i]->instance == instance) {
+            found = records[i];
+            break;
+        }
+    qfmu_registry_unlock();
+    return found;
+}
+
+static void free_categories3(qfmu_instance3* in)
+{
+    for (size_t i = 0; i < in->n_categories; ++i) free(in->categories[i]);
+    free(in->categories);
+    in->categories = NULL;
+    in->n_categories = 0;
+}
+
+#ifndef QFMU_CONTAINER
+/* cppfmu's Logger: a debug message only with debug logging on; then only the categories asked
+ * for (all when none were); the category "" where pythonfmu3 has none. */
+static void instance_log3(void* context, int status, const char* category, const char* message, int debug)
+{
+    qfmu_instance3* in = (qfmu_instance3*)context;
+    if (debug && !in->debug_logging) return;
+    const char* c = category ? category : "";
+    if (in->n_categories) {
+        size_t i = 0;
+        while (i < in->n_categories && strcmp(in->categories[i], c) != 0) ++i;
+        if (i == in->n_categories) return;
+    }
+    if (in->log) in->log(in->env, (fmi3Status)status, c, message);
+}
+
+static const qfmu_slave_names NAMES3 = {"set_float64", "get_float64", "do_step",
+                                        "[setFloat64] PyObject_CallMethod", "[getFloat64] PyObject_CallMethod",
+                                        "[doStep] PyObject_CallMethod", 1};
+
+static void add_record(fmi3Instance instance, fmi3Boolean loggingOn, fmi3InstanceEnvironment env,
+                       fmi3LogMessageCallback log)
+{
+    qfmu_instance3* in = (qfmu_instance3*)calloc(1, sizeof *in);
+    if (!in) return;
+    in->instance = instance;
+    in->log = log;
+    in->env = env;
+    in->debug_logging = loggingOn != 0;
+    in->slave = qfmu_slave_take(&NAMES3, instance_log3, in);
+    if (!in->slave) { /* nothing to serve: no record */
+        free(in);
+        return;
+    }
+    qfmu_registry_lock();
+    if (n_records == cap_records) {
+        size_t cap = cap_records ? 2 * cap_records : 16;
+        qfmu_instance3** grown = (qfmu_instance3**)realloc(records, cap * sizeof *grown);
+        if (grown) {
+            records = grown;
+            cap_records = cap;
+        }
+    }
+    int added = n_records < cap_records;
+    if (added) records[n_records++] = in;
+    qfmu_registry_unlock();
+    if (!added) {
+        qfmu_slave_free(in->slave);
+        free(in);
+    }
+}
+#endif
+
+static void remove_record(fmi3Instance instance)
+{
+    qfmu_instance3* in = NULL;
+    qfmu_registry_lock();
+    for (size_t i = 0; i < n_records && instance; ++i)
+        if (records[i]->instance == instance) {
+            in = records[i];
+            records[i] = records[--n_records];
+            break;
+        }
+    qfmu_registry_unlock();
+    if (in) {
+        qfmu_slave_free(in->slave);
+        free_categories3(in);
+        free(in);
+    }
 }
 
 #ifdef QFMU_ERROR_STATUSES
@@ -254,10 +374,14 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation(
         log_to_host(logMessage, instanceEnvironment, instanceName, fmi3OK, "logAll", searched);
     }
 #endif
-    return R.fmi3InstantiateCoSimulation(instanceName, instantiationToken, resourcePath, visible, loggingOn,
-                                         eventModeUsed, earlyReturnAllowed, requiredIntermediateVariables,
-                                         nRequiredIntermediateVariables, instanceEnvironment, logMessage,
-                                         intermediateUpdate);
+    fmi3Instance c = R.fmi3InstantiateCoSimulation(instanceName, instantiationToken, resourcePath, visible,
+                                                   loggingOn, eventModeUsed, earlyReturnAllowed,
+                                                   requiredIntermediateVariables, nRequiredIntermediateVariables,
+                                                   instanceEnvironment, logMessage, intermediateUpdate);
+#ifndef QFMU_CONTAINER
+    if (c) add_record(c, loggingOn, instanceEnvironment, logMessage);
+#endif
+    return c;
 }
 
 EXPORT fmi3Instance fmi3InstantiateModelExchange(
@@ -285,6 +409,7 @@ EXPORT fmi3Instance fmi3InstantiateScheduledExecution(
 
 EXPORT void fmi3FreeInstance(fmi3Instance instance)
 {
+    remove_record(instance);
     if (instance && R.fmi3FreeInstance) R.fmi3FreeInstance(instance);
 }
 
@@ -338,6 +463,16 @@ EXPORT fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunica
     if (eventHandlingNeeded) *eventHandlingNeeded = fmi3False;
     if (terminateSimulation) *terminateSimulation = fmi3False;
     if (earlyReturn) *earlyReturn = fmi3False;
+    qfmu_instance3* in = record_of(instance);
+    if (in) { /* served directly: cppfmu's fmi3DoStep around pythonfmu3's DoStep */
+        int terminate = 0;
+        int r = qfmu_slave_do_step(in->slave, currentCommunicationPoint, communicationStepSize, &terminate);
+        if (terminate && terminateSimulation) *terminateSimulation = fmi3True;
+        if (r != fmi3Fatal && lastSuccessfulTime)
+            *lastSuccessfulTime = r == fmi3OK ? currentCommunicationPoint + communicationStepSize
+                                              : currentCommunicationPoint;
+        return qfmu_status((fmi3Status)r);
+    }
     return qfmu_status(R.fmi3DoStep(instance, currentCommunicationPoint, communicationStepSize,
                                     noSetFMUStatePriorToCurrentPoint, eventHandlingNeeded, terminateSimulation,
                                     earlyReturn, lastSuccessfulTime));
@@ -346,5 +481,67 @@ EXPORT fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunica
 
 #define QFMU_FORWARD(ret, name, params, args, err) \
     EXPORT ret name params { return R.name ? qfmu_status(R.name args) : (err); }
-QFMU_FUNCTIONS3(QFMU_FORWARD)
+QFMU_PLAIN3(QFMU_FORWARD)
 #undef QFMU_FORWARD
+
+/* ---- the calls served directly when the slave is ours (pyslave.h) ------------------------- */
+EXPORT fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                 size_t nValueReferences, const fmi3Float64 values[], size_t nValues)
+{
+    qfmu_instance3* in = record_of(instance);
+    if (in && (nValueReferences == 0 || valueReferences) && (nValues == 0 || values))
+        return qfmu_status((fmi3Status)qfmu_slave_set_real(in->slave, valueReferences, nValueReferences, values,
+                                                           nValues));
+    return R.fmi3SetFloat64 ? qfmu_status(R.fmi3SetFloat64(instance, valueReferences, nValueReferences, values,
+                                                           nValues)) : fmi3Error;
+}
+
+EXPORT fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                 size_t nValueReferences, fmi3Float64 values[], size_t nValues)
+{
+    qfmu_instance3* in = record_of(instance);
+    if (in && (nValueReferences == 0 || valueReferences) && (nValues == 0 || values))
+        return qfmu_status((fmi3Status)qfmu_slave_get_real(in->slave, valueReferences, nValueReferences, values,
+                                                           nValues));
+    return R.fmi3GetFloat64 ? qfmu_status(R.fmi3GetFloat64(instance, valueReferences, nValueReferences, values,
+                                                           nValues)) : fmi3Error;
+}
+
+/* pythonfmu3's reset makes a new Python slave: the direct calls follow it. */
+EXPORT fmi3Status fmi3Reset(fmi3Instance instance)
+{
+    if (!R.fmi3Reset) return fmi3Error;
+    fmi3Status r = R.fmi3Reset(instance);
+    qfmu_instance3* in = record_of(instance);
+    if (in && !qfmu_slave_retake(in->slave)) {
+        in->slave = NULL; /* freed by retake */
+        remove_record(instance);
+    }
+    return qfmu_status(r);
+}
+
+EXPORT fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
+                                      const fmi3String categories[])
+{
+    if (!R.fmi3SetDebugLogging) return fmi3Error;
+    fmi3Status r = R.fmi3SetDebugLogging(instance, loggingOn, nCategories, categories);
+    qfmu_instance3* in = record_of(instance);
+    if (in && r == fmi3OK) { /* cppfmu's logger settings, mirrored */
+        free_categories3(in);
+        in->debug_logging = loggingOn != 0;
+        in->categories = nCategories ? (char**)calloc(nCategories, sizeof *in->categories) : NULL;
+        for (size_t i = 0; in->categories && i < nCategories; ++i) {
+            const char* c = categories[i] ? categories[i] : "";
+            size_t len = strlen(c) + 1;
+            in->categories[i] = (char*)malloc(len);
+            if (!in->categories[i]) break;
+            memcpy(in->categories[i], c, len);
+            in->n_categories = i + 1;
+        }
+    }
+    return qfmu_status(r);
+}
+
+/* 1 if the instance's set/get/step calls are served directly (pyslave.h), else 0 (as the FMI
+ * 2.0 front end's). */
+EXPORT int qfmuDirectCalls(fmi3Instance instance) { return record_of(instance) != NULL; }

@@ -42,6 +42,7 @@ static struct {
     PyObject* (*float_from)(double);
     double (*float_as)(PyObject*);
     int (*is_true)(PyObject*);
+    int (*has_attr)(PyObject*, const char*);
     PyObject* (*err_occurred)(void);
     void (*err_fetch)(PyObject**, PyObject**, PyObject**);
     void (*err_clear)(void);
@@ -75,6 +76,7 @@ int qfmu_slave_bind(void)
     QFMU_PY(float_from, "PyFloat_FromDouble");
     QFMU_PY(float_as, "PyFloat_AsDouble");
     QFMU_PY(is_true, "PyObject_IsTrue");
+    QFMU_PY(has_attr, "PyObject_HasAttrString");
     QFMU_PY(err_occurred, "PyErr_Occurred");
     QFMU_PY(err_fetch, "PyErr_Fetch");
     QFMU_PY(err_clear, "PyErr_Clear");
@@ -214,13 +216,16 @@ static void flush_log(qfmu_slave* s)
         PyObject* status = m ? P.getattr(m, "status") : NULL;
         PyObject* text = m ? P.getattr(m, "msg") : NULL;
         PyObject* category = m ? P.getattr(m, "category") : NULL;
+        PyObject* debug = m && s->names->fmi3 ? P.getattr(m, "debug") : NULL;
+        int is_debug = debug ? P.is_true(debug) > 0 : 0;
         long st = status ? P.long_as(status) : 4;
         PyObject* text8 = utf8(text);
         PyObject* cat8 = category && category != P.none ? utf8(category) : NULL;
         const char* c = cat8 ? P.bytes_as(cat8) : NULL;
         if (P.err_occurred()) P.err_clear();
-        s->log(s->context, (int)st, c && c[0] ? c : NULL, text8 ? P.bytes_as(text8) : "(a message that is not text)");
-        PyObject* refs[] = {status, text, category, text8, cat8};
+        s->log(s->context, (int)st, c && c[0] ? c : NULL, text8 ? P.bytes_as(text8) : "(a message that is not text)",
+               is_debug);
+        PyObject* refs[] = {status, text, category, text8, cat8, debug};
         for (size_t j = 0; j < sizeof refs / sizeof *refs; ++j)
             if (refs[j]) P.decref(refs[j]);
     }
@@ -241,7 +246,7 @@ static void log_fatal(qfmu_slave* s, const char* tag, const char* what)
     if (text) {
         snprintf(text, len, "Fatal py exception encountered: %s\n%s", tag,
                  what ? what : detail ? detail : "unknown error");
-        s->log(s->context, 4, NULL, text);
+        s->log(s->context, 4, NULL, text, 0);
         free(text);
     }
     PyObject* refs[] = {type, value, tb, r, r8};
@@ -318,13 +323,13 @@ static PyObject* vr_list(qfmu_slave* s, int which, const unsigned int* vr, size_
     return list;
 }
 
-int qfmu_slave_set_real(qfmu_slave* s, const unsigned int* vr, size_t n, const double* values)
+int qfmu_slave_set_real(qfmu_slave* s, const unsigned int* vr, size_t n, const double* values, size_t n_values)
 {
     int gil = P.gil_ensure();
     int r = 0;
     PyObject* vrs = vr_list(s, 0, vr, n);
-    PyObject* vals = vrs ? P.list_new((Py_ssize_t)n) : NULL;
-    for (size_t i = 0; vals && i < n; ++i) {
+    PyObject* vals = vrs ? P.list_new((Py_ssize_t)n_values) : NULL;
+    for (size_t i = 0; vals && i < n_values; ++i) {
         PyObject* x = P.float_from(values[i]);
         if (!x || P.list_set(vals, (Py_ssize_t)i, x) != 0) {
             P.decref(vals);
@@ -347,7 +352,7 @@ int qfmu_slave_set_real(qfmu_slave* s, const unsigned int* vr, size_t n, const d
     return r;
 }
 
-int qfmu_slave_get_real(qfmu_slave* s, const unsigned int* vr, size_t n, double* values)
+int qfmu_slave_get_real(qfmu_slave* s, const unsigned int* vr, size_t n, double* values, size_t n_values)
 {
     int gil = P.gil_ensure();
     int r = 0;
@@ -359,11 +364,11 @@ int qfmu_slave_get_real(qfmu_slave* s, const unsigned int* vr, size_t n, double*
         r = raised(s, s->names->get_tag);
     } else {
         Py_ssize_t k = P.list_size(res);
-        if (k < (Py_ssize_t)n) {
+        if (k < (Py_ssize_t)n_values) {
             if (P.err_occurred()) P.err_clear();
-            r = failed(s, s->names->get_tag, "the slave's values are not a list of one float per value reference");
+            r = failed(s, s->names->get_tag, "the slave's values are not a list of one float per value asked for");
         }
-        for (size_t i = 0; r == 0 && i < n; ++i) {
+        for (size_t i = 0; r == 0 && i < n_values; ++i) {
             double x = P.float_as(P.list_get(res, (Py_ssize_t)i));
             if (x == -1.0 && P.err_occurred()) {
                 P.err_clear();
@@ -378,7 +383,7 @@ int qfmu_slave_get_real(qfmu_slave* s, const unsigned int* vr, size_t n, double*
     return r;
 }
 
-int qfmu_slave_do_step(qfmu_slave* s, double t, double h)
+int qfmu_slave_do_step(qfmu_slave* s, double t, double h, int* terminate)
 {
     int gil = P.gil_ensure();
     int r;
@@ -391,6 +396,28 @@ int qfmu_slave_do_step(qfmu_slave* s, double t, double h)
         r = failed(s, s->names->step_tag, NULL);
     } else if (!res) {
         r = raised(s, s->names->step_tag);
+    } else if (s->names->fmi3) {
+        /* pythonfmu3: the result's status if it has one, else its truth; terminateSimulation */
+        r = 0;
+        if (P.has_attr(res, "status")) {
+            PyObject* st = P.getattr(res, "status");
+            if (st) {
+                r = (int)P.long_as(st);
+                P.decref(st);
+            }
+        } else if (!P.is_true(res)) {
+            r = 2;
+        }
+        if (P.has_attr(res, "terminateSimulation")) {
+            PyObject* ts = P.getattr(res, "terminateSimulation");
+            if (ts) {
+                *terminate = P.is_true(ts) != 0;
+                P.decref(ts);
+            }
+        }
+        if (P.err_occurred()) P.err_clear();
+        P.decref(res);
+        flush_log(s);
     } else {
         int ok = P.is_true(res); /* PythonFMU: static_cast<bool>(PyObject_IsTrue(f)), -1 is true */
         if (ok < 0) P.err_clear();

@@ -29,8 +29,10 @@
 typedef struct qfmu_slave qfmu_slave;
 
 /* How a front end's logger is reached: status as FMI's (0 ok .. 4 fatal), category NULL for
- * PythonFMU's own messages (it passes none), message plain text (not a format). */
-typedef void (*qfmu_slave_logger)(void* context, int status, const char* category, const char* message);
+ * PythonFMU's own messages and for a message without one, message plain text (not a format),
+ * debug the message's ``debug`` flag (pythonfmu3's; 0 when the library has none). */
+typedef void (*qfmu_slave_logger)(void* context, int status, const char* category, const char* message,
+                                  int debug);
 
 /* The method names a front end's library calls, and the tags PythonFMU's messages give them
  * ("[setReal] PyObject_CallMethod"). */
@@ -41,6 +43,8 @@ typedef struct {
     const char* set_tag;
     const char* get_tag;
     const char* step_tag;
+    int fmi3; /* pythonfmu3: messages carry a debug flag; a step's result has a status and a
+                 terminateSimulation attribute */
 } qfmu_slave_names;
 
 /* Look up the Python functions used here, in the Python that qfmu_python_start started or found
@@ -59,12 +63,15 @@ int qfmu_slave_retake(qfmu_slave* s);
 /* Drop the references held (the GIL is taken). */
 void qfmu_slave_free(qfmu_slave* s);
 
-/* The calls.  They return what PythonFMU's would: 0 (OK); for do_step 2 (the slave refused the
+/* The calls (n value references, n_values values: equal for scalars).  They return what
+ * PythonFMU's would: 0 (OK); for do_step 2 (the slave refused the
  * step: fmi2Discard); 4 (fatal: the slave raised, or answered something unusable; the messages it
  * queued and then the exception are logged as PythonFMU logs them, and the references PythonFMU
  * would drop are dropped, see quadfmu.models.adapter._compensate_pythonfmu). */
-int qfmu_slave_set_real(qfmu_slave* s, const unsigned int* vr, size_t n, const double* values);
-int qfmu_slave_get_real(qfmu_slave* s, const unsigned int* vr, size_t n, double* values);
-int qfmu_slave_do_step(qfmu_slave* s, double t, double h);
+int qfmu_slave_set_real(qfmu_slave* s, const unsigned int* vr, size_t n, const double* values, size_t n_values);
+int qfmu_slave_get_real(qfmu_slave* s, const unsigned int* vr, size_t n, double* values, size_t n_values);
+/* For pythonfmu3 the status is the result's (any FMI status), and *terminate is set when the
+ * result says terminateSimulation (left alone otherwise). */
+int qfmu_slave_do_step(qfmu_slave* s, double t, double h, int* terminate);
 
 #endif
