@@ -29,10 +29,20 @@ ROOT = Path(__file__).resolve().parents[1]
 _SUITE_TMP: list[Path] = []
 
 
+def _xdist_worker() -> bool:
+    """True in a pytest-xdist worker process: the controller (or a run without xdist) owns
+    the suite's temp folder, and the workers inherit it through TMPDIR."""
+    import os
+
+    return "PYTEST_XDIST_WORKER" in os.environ
+
+
 def pytest_sessionstart(session):
     import os
     import tempfile
 
+    if _xdist_worker():  # TMPDIR is the controller's suite folder, set before it started us
+        return
     folder = Path(tempfile.mkdtemp(prefix="pytest-quadfmu-tmp-"))
     _SUITE_TMP.append(folder)
     os.environ["TMPDIR"] = str(folder)
@@ -51,7 +61,7 @@ def left_behind(folder: Path) -> list[str]:
 def pytest_sessionfinish(session, exitstatus):
     import shutil
 
-    if not _SUITE_TMP:
+    if not _SUITE_TMP:  # a worker: the controller checks once all workers have finished
         return
     folder = _SUITE_TMP.pop()
     leftovers = [e for e in left_behind(folder) if not e.startswith("pytest-of-")]
@@ -68,22 +78,100 @@ def pytest_sessionfinish(session, exitstatus):
         session.exitstatus = pytest.ExitCode.TESTS_FAILED
 
 
+# -- on pytest-xdist's workers ----------------------------------------------------------------
+# pyproject's addopts run the suite on one worker per core (``-n auto``) with ``--dist
+# loadgroup``: a test goes to whichever worker is free, except that the tests sharing a
+# module-scoped fixture (a simulation run once for the module, a Dask cluster, ...) or the
+# docs' scratch copy (``reader``: its blocks run in order, in one folder) are grouped, one
+# group per module, so that the fixture is made once. With ``--no-loadscope-reorder`` the
+# groups and tests are handed out in the order below: the longest groups first (measured with
+# ``--durations``), so that no long group starts last, and the short single tests fill the gaps.
+LONGEST_FIRST = (
+    "tests/system/test_docs_commands.py",  # its own build (the README's main command), then its blocks
+    "tests/system/test_campaign.py",
+    "tests/system/test_report.py",
+    "tests/robustness/test_campaign_faults.py",
+    "tests/fmu/test_fmi3.py",
+    "tests/interop/test_validate.py",
+    "tests/system/test_flight.py",
+    "tests/system/test_master.py",
+    "tests/robustness/test_catalogue.py",
+)
+GROUPED_BY = ("reader",)
+"""Session fixtures whose tests are grouped by module too (made once, but used in order)."""
+
+
+@pytest.hookimpl(tryfirst=True)  # before xdist's own hook reads the xdist_group marks
+def pytest_collection_modifyitems(session, config, items):
+    if not _xdist_worker():
+        return
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    grouped = []
+    for index, item in enumerate(items):
+        module = item.nodeid.split("::")[0]
+        defs = getattr(getattr(item, "_fixtureinfo", None), "name2fixturedefs", {})
+        shared = any(d.scope in ("module", "class", "package") for ds in defs.values() for d in ds)
+        if shared or any(name in defs for name in GROUPED_BY):
+            item.add_marker(pytest.mark.xdist_group(module))
+            grouped.append((0, rank.get(module, len(rank)), index, item))
+        else:
+            grouped.append((1, rank.get(module, len(rank)), index, item))
+    items[:] = [item for *_, item in sorted(grouped, key=lambda g: g[:3])]
+
+
+# -- built once per run -----------------------------------------------------------------------
+# The suite runs on pytest-xdist's workers (pyproject addopts). A session fixture is one per
+# worker, so what costs a build is made once for the whole run: the first worker to need it
+# makes it under a file lock in the folder all workers share (the controller's basetemp) and
+# leaves a pickle of the result; the others wait for the lock and load that pickle. Without
+# xdist (``-p no:xdist`` or ``-n 0``) it is made in this process as before.
+def once(tmp_path_factory, name: str, make):
+    """``make(folder)`` for an empty ``folder``, run once per test run across xdist workers."""
+    import fcntl
+    import pickle
+    import shutil
+
+    if not _xdist_worker():
+        return make(tmp_path_factory.mktemp(name))
+    shared = tmp_path_factory.getbasetemp().parent / "shared"
+    shared.mkdir(exist_ok=True)
+    done = shared / f"{name}.pickle"
+    with open(shared / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file is closed, even on an error
+        if done.exists():
+            return pickle.loads(done.read_bytes())
+        folder = shared / name
+        shutil.rmtree(folder, ignore_errors=True)  # what a worker that failed here left
+        folder.mkdir()
+        value = make(folder)
+        done.write_bytes(pickle.dumps(value))
+        return value
+
+
 @pytest.fixture(scope="session")
 def built(tmp_path_factory):
     """``quadfmu.fmi.build.build_all`` into a temporary folder (the repo's fmus/ is left alone)."""
     from quadfmu.fmi.build import build_all
 
-    base = tmp_path_factory.mktemp("built")
-    return build_all(base / "fmus", base / "ssp", container=True, log=lambda *_: None)
+    return once(tmp_path_factory, "built",
+                lambda base: build_all(base / "fmus", base / "ssp", container=True, log=lambda *_: None))
 
 
 @pytest.fixture(scope="session")
-def built3(built):
+def built3(built, tmp_path_factory):
     """``built`` with the FMI 3.0 FMUs and systems too (``build_fmus.py --fmi3``), in its folders."""
     from quadfmu.fmi.build import add_fmi3
 
-    if not built.fmus3:
-        add_fmi3(built, built.fmus["plant"].parent, built.ssp.parent, log=lambda *_: None)
+    def make(_folder):
+        if not built.fmus3:
+            add_fmi3(built, built.fmus["plant"].parent, built.ssp.parent, log=lambda *_: None)
+        return built
+
+    made = once(tmp_path_factory, "built3", make)
+    if made is not built:  # made by another worker, in the same folders: this worker's built learns them
+        for mine, theirs in ((built.fmus3, made.fmus3), (built.systems3, made.systems3),
+                             (built.containers3, made.containers3)):
+            mine.update(theirs)
     return built
 
 
@@ -115,5 +203,33 @@ def _load(name: str, path: Path):
 def euler_plants(tmp_path_factory):
     """The independently written EulerPlant FMU in each of its variants: {variant: path}."""
     mod = _load("quadfmu_tests_thirdparty_build", ROOT / "tests" / "interop" / "thirdparty" / "build.py")
-    base = tmp_path_factory.mktemp("euler")
-    return {v: mod.build_euler_plant(base, variant=v) for v in mod.VARIANTS}
+    return once(tmp_path_factory, "euler",
+                lambda base: {v: mod.build_euler_plant(base, variant=v) for v in mod.VARIANTS})
+
+
+@pytest.fixture(scope="session")
+def reader(tmp_path_factory):
+    """tests/system/test_docs_commands.py's scratch copy of the working tree after the README's
+    main command: (its folder, the environment its blocks run in, the main command's process)."""
+    docs = _load("quadfmu_tests_docs_commands", ROOT / "tests" / "system" / "test_docs_commands.py")
+    if not docs.can_copy_the_tree():
+        pytest.skip("needs git and a git checkout to copy the working tree")
+    return once(tmp_path_factory, "reader", docs.make_reader)
+
+
+@pytest.fixture(scope="session")
+def rebuilt(request, tmp_path_factory) -> tuple[Path, Path]:
+    """The (fmus, ssp) folders of a second build of the sources ``built`` was built from: the
+    README main command's ``build_fmus.py``, run by ``reader`` in its copy of the tree (another
+    folder, another process); where no copy can be made (no git), a build of its own."""
+    try:
+        repo, _, done = request.getfixturevalue("reader")
+    except pytest.skip.Exception:
+        from quadfmu.fmi.build import build_all
+
+        base = tmp_path_factory.mktemp("rebuilt")
+        build_all(base / "fmus", base / "ssp", container=True, log=lambda *_: None)
+        return base / "fmus", base / "ssp"
+    assert done.returncode == 0, ("the README's main command failed:\n"
+                                 f"{done.stdout[-2000:]}\n{done.stderr[-2000:]}")
+    return repo / "fmus", repo / "ssp"

@@ -14,7 +14,7 @@ from fmpy.ssp.ssd import read_ssd
 from fmpy.validation import validate_fmu
 from lxml import etree
 
-from quadfmu.fmi.build import build_all, shipped_files
+from quadfmu.fmi.build import shipped_files
 from quadfmu.fmi.packaging import CONNECTIONS
 from quadfmu.models.controller import RobustIDC
 from quadfmu.models.params import ControllerParams, PlantParams
@@ -90,12 +90,18 @@ def test_fmus_bundle_only_the_runtime_part_of_the_package(built):
     assert any(n.startswith("binaries/linux64/") for n in names)
 
 
-def test_build_is_idempotent_and_reproducible(built, tmp_path):
-    again = build_all(tmp_path / "fmus", tmp_path / "ssp", container=True, log=lambda *_: None)
+def test_build_is_idempotent_and_reproducible(built, rebuilt):
+    """A second build of the same sources, in another folder and process, gives the same bytes.
+    The second build is the README main command's ``build_fmus.py``, which the docs tests run
+    anyway (tests/conftest.py: ``rebuilt``), so the suite does not pay for a third build."""
+    fmus, ssps = rebuilt
     for comp, path in built.fmus.items():
-        assert path.read_bytes() == again.fmus[comp].read_bytes(), comp
-    assert built.ssp.read_bytes() == again.ssp.read_bytes()
-    assert built.container.read_bytes() == again.container.read_bytes()
+        assert path.read_bytes() == (fmus / path.name).read_bytes(), comp
+    assert built.ssp.read_bytes() == (ssps / built.ssp.name).read_bytes()
+    assert built.container.read_bytes() == (fmus / built.container.name).read_bytes()
+    for name, (ssp, box) in built.systems.items():
+        assert ssp.read_bytes() == (ssps / ssp.name).read_bytes(), name
+        assert box.read_bytes() == (fmus / box.name).read_bytes(), name
 
 
 def test_ssp_validates_and_is_in_the_libcosim_dialect(built):

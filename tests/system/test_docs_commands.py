@@ -214,13 +214,17 @@ def _git(repo: Path, *args: str) -> str:
                           cwd=repo, check=True, capture_output=True, text=True).stdout
 
 
-@pytest.fixture(scope="module")
-def reader(tmp_path_factory):
-    """A scratch copy of the working tree, set up as after the README's main command: the venv
-    this suite runs in as its .venv, and the rest of the main command run in it."""
-    if shutil.which("git") is None or not (ROOT / ".git").exists():
-        pytest.skip("needs git and a git checkout to copy the working tree")
-    repo = tmp_path_factory.mktemp("reader") / "quadfmu"
+def can_copy_the_tree() -> bool:
+    return shutil.which("git") is not None and (ROOT / ".git").exists()
+
+
+def make_reader(base: Path) -> tuple[Path, dict, subprocess.CompletedProcess]:
+    """A scratch copy of the working tree in ``base``, set up as after the README's main
+    command: the venv this suite runs in as its .venv, and the rest of the main command run in
+    it. The session fixture ``reader`` (tests/conftest.py) makes it once per run: its
+    ``build_fmus.py`` is also the second build of tests/fmu/test_build.py's reproducibility
+    check."""
+    repo = base / "quadfmu"
     files = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"], cwd=ROOT,
                            check=True, capture_output=True).stdout.decode().split("\0")
     for name in filter(None, files):
@@ -234,7 +238,8 @@ def reader(tmp_path_factory):
     (repo / ".git" / "info" / "exclude").write_text("/.venv\n")  # the symlink is the test's
     _git(repo, "add", "-A")
     _git(repo, "commit", "-qm", "the working tree")
-    env = {k: v for k, v in os.environ.items() if k not in ("VIRTUAL_ENV", "PYTHONPATH")}
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("VIRTUAL_ENV", "PYTHONPATH") and not k.startswith(("PYTEST_XDIST", "PYTEST_CURRENT"))}
     bindir = str(venv / "bin")
     env["PATH"] = os.pathsep.join(p for p in env.get("PATH", "/usr/bin:/bin").split(os.pathsep)
                                   if p and Path(p).resolve() != Path(bindir).resolve())

@@ -1,6 +1,6 @@
 """``quadfmu report --quick``: the files it writes, and the seed's claims read from its metrics.
 
-The quick report runs once for the module (about 45 s). The claims are checked against the
+The quick report runs once for the module. The claims are checked against the
 raw metrics of the runs, with the thresholds of the task, not against the report's own
 verdicts only.
 """
@@ -26,8 +26,10 @@ PROGRESS = re.compile(r"^\[\s*\d+/\d+\] .+ \d+\.\d\d s  \(elapsed +\d+\.\d s\)")
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory):
-    """Run the quick report into a temporary folder; return (folder, stdout, metrics.json)."""
+def report(built, tmp_path_factory):
+    """Run the quick report into a temporary folder; return (folder, stdout, metrics.json).
+    It runs the session's FMUs (``--ssp``): its own build, the default, runs in the slow pass
+    (the README's *Slow* report block)."""
     base = tmp_path_factory.mktemp("report")
     out = base / "out"
     out.mkdir()
@@ -37,7 +39,8 @@ def report(tmp_path_factory):
         json.dumps({"tool": "quadfmu report", "files": ["figures/stale.png"]}))
     stdout = io.StringIO()
     with contextlib.redirect_stdout(stdout):
-        rc = main(["report", "--quick", "--output-dir", str(out), "--headline", str(base / "headline.md")])
+        rc = main(["report", "--quick", "--ssp", str(built.ssp), "--output-dir", str(out),
+                   "--headline", str(base / "headline.md")])
     assert rc == 0
     data = json.loads((out / "metrics.json").read_text())
     return out, stdout.getvalue(), data
