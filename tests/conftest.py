@@ -87,18 +87,19 @@ def pytest_sessionfinish(session, exitstatus):
 # groups and tests are handed out in the order below: the longest groups first (measured with
 # ``--durations``), so that no long group starts last, and the short single tests fill the gaps.
 LONGEST_FIRST = (
-    "tests/system/test_docs_commands.py",  # its own build (the README's main command), then its blocks
+    "docs:README.md",  # the docs' copy of the tree (its own build: the main command), then its blocks
     "tests/system/test_campaign.py",
-    "tests/system/test_report.py",
     "tests/robustness/test_campaign_faults.py",
     "tests/fmu/test_fmi3.py",
     "tests/interop/test_validate.py",
+    "docs:docs/third-party-plant.md",  # once the copy of the tree is made
     "tests/system/test_flight.py",
     "tests/system/test_master.py",
     "tests/robustness/test_catalogue.py",
 )
 GROUPED_BY = ("reader",)
-"""Session fixtures whose tests are grouped by module too (made once, but used in order)."""
+"""Session fixtures whose tests are grouped by module too (made once, but used in order);
+tests/system/test_docs_commands.py groups its blocks per doc itself (``docs:<doc>``)."""
 
 
 @pytest.hookimpl(tryfirst=True)  # before xdist's own hook reads the xdist_group marks
@@ -111,9 +112,12 @@ def pytest_collection_modifyitems(session, config, items):
         module = item.nodeid.split("::")[0]
         defs = getattr(getattr(item, "_fixtureinfo", None), "name2fixturedefs", {})
         shared = any(d.scope in ("module", "class", "package") for ds in defs.values() for d in ds)
-        if shared or any(name in defs for name in GROUPED_BY):
-            item.add_marker(pytest.mark.xdist_group(module))
-            grouped.append((0, rank.get(module, len(rank)), index, item))
+        mark = item.get_closest_marker("xdist_group")  # a group the test names itself
+        if mark is None and (shared or any(name in defs for name in GROUPED_BY)):
+            mark = pytest.mark.xdist_group(module).mark
+            item.add_marker(mark)
+        if mark is not None:
+            grouped.append((0, rank.get(mark.args[0], len(rank)), index, item))
         else:
             grouped.append((1, rank.get(module, len(rank)), index, item))
     items[:] = [item for *_, item in sorted(grouped, key=lambda g: g[:3])]

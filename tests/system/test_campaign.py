@@ -374,6 +374,7 @@ def tcp_cluster(tmp_path):
                 p.wait()
 
 
+@pytest.mark.slow  # its own scheduler and two workers: half a minute of start-up (.ci/run's slow pass)
 def test_a_campaign_on_a_separately_started_cluster_gives_the_same_table(uncertain, tcp_cluster):
     spec_path, base, _ = uncertain
     outcome = run_campaign(load(spec_path), base / "tcp", scheduler=tcp_cluster, log=lambda _: None)

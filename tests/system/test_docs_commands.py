@@ -246,7 +246,26 @@ def make_reader(base: Path) -> tuple[Path, dict, subprocess.CompletedProcess]:
     env["MPLBACKEND"] = "Agg"
     main = next(b for b in ALL if b.kind == "main")
     done = run_block(repo, env, main)
+    shutil.copytree(repo, base / "pristine", symlinks=True)  # what each other doc's copy starts from
     return repo, env, done
+
+
+_COPIES: dict[str, Path] = {}
+
+
+def tree_for(reader, doc: str) -> Path:
+    """Where ``doc``'s blocks run: README.md's in the reader's copy, another doc's in a copy of its
+    own of the tree as the main command left it, so that two docs' blocks can run at once (on two
+    xdist workers: each doc is one group) and each doc's git status is its own."""
+    repo, _, _ = reader
+    if doc == "README.md":
+        return repo
+    if doc not in _COPIES:
+        target = repo.parent / "docs" / doc.replace("/", "_") / "quadfmu"
+        shutil.rmtree(target.parent, ignore_errors=True)
+        shutil.copytree(repo.parent / "pristine", target, symlinks=True)
+        _COPIES[doc] = target
+    return _COPIES[doc]
 
 
 def run_block(repo: Path, env: dict, block: Block) -> subprocess.CompletedProcess:
@@ -268,17 +287,39 @@ RUN = [b for b in ALL if b.kind in ("run", "main")]
 SLOW = [b for b in ALL if b.kind == "slow"]
 
 
-@pytest.mark.parametrize("block", RUN, ids=[b.id for b in RUN])
+def by_doc(found: list[Block]) -> list:
+    """The blocks as parameters, grouped per doc for pytest-xdist (tests/conftest.py): a doc's
+    blocks run in order on one worker, since a block may use what an earlier one wrote."""
+    return [pytest.param(b, id=b.id, marks=pytest.mark.xdist_group(f"docs:{b.doc}")) for b in found]
+
+
+@pytest.mark.parametrize("block", by_doc(RUN))
 def test_the_block_runs_as_printed(reader, block):
-    repo, env, main_done = reader
+    _, env, main_done = reader
+    repo = tree_for(reader, block.doc)
     check(repo, block, main_done if block.kind == "main" else run_block(repo, env, block))
+    _RAN.add(block.id)
+
+
+_RAN: set[str] = set()
+"""The blocks run so far in this process (by id)."""
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("block", SLOW, ids=[b.id for b in SLOW])
+@pytest.mark.parametrize("block", by_doc(SLOW))
 def test_the_slow_block_runs_as_printed(reader, block):
-    repo, env, _ = reader
+    """A slow block runs after the blocks of its doc before it, as a reader types them (the slow
+    pass does not run those otherwise: docs/third-party-plant.md's ``--align`` block needs the
+    FMU that its first blocks build)."""
+    _, env, _ = reader
+    repo = tree_for(reader, block.doc)
+    for before in RUN:
+        if before.doc == block.doc and before.line < block.line and before.kind == "run" \
+                and before.id not in _RAN:
+            check(repo, before, run_block(repo, env, before))
+            _RAN.add(before.id)
     check(repo, block, run_block(repo, env, block))
+    _RAN.add(block.id)
 
 
 def test_the_readme_sets_up_first_and_runs_the_suite_as_its_test_command():

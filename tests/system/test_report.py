@@ -3,6 +3,10 @@
 The quick report runs once for the module. The claims are checked against the
 raw metrics of the runs, with the thresholds of the task, not against the report's own
 verdicts only.
+
+The tests of the quick report are marked slow: its 108 runs on a Dask cluster are minutes of
+CPU, more than the README's test command can spend (it must stay under 6 minutes on a 2-core
+machine, set-up included). ``.ci/run`` runs them after it (``pytest -m slow``).
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from quadfmu.cli import main
 from quadfmu.studies.report.classify import edge, flags, status
 from quadfmu.studies.report.plan import ABLATION
 
+QUICK_REPORT = pytest.mark.slow  # needs the quick report (the module docstring says why)
 PNG = b"\x89PNG\r\n\x1a\n"
 PROGRESS = re.compile(r"^\[\s*\d+/\d+\] .+ \d+\.\d\d s  \(elapsed +\d+\.\d s\)")
 
@@ -63,6 +68,7 @@ def _all_runs(node):
             yield from _all_runs(value)
 
 
+@QUICK_REPORT
 def test_report_md_and_html_reference_figures_that_exist(report):
     out, _, _ = report
     md = (out / "report.md").read_text()
@@ -84,6 +90,7 @@ def test_report_md_and_html_reference_figures_that_exist(report):
         assert f"## {section}" in md and f"<h2>{section}</h2>" in page
 
 
+@QUICK_REPORT
 def test_progress_has_one_line_per_run_with_its_time(report):
     _, stdout, data = report
     lines = [ln for ln in stdout.splitlines() if PROGRESS.match(ln)]
@@ -97,6 +104,7 @@ def test_progress_has_one_line_per_run_with_its_time(report):
     assert [ln for ln in stdout.splitlines() if ln.lstrip().startswith("[check] cross-check")]
 
 
+@QUICK_REPORT
 def test_every_run_went_through_the_fmus_and_the_direct_engine_agrees(report):
     _, _, data = report
     runs = list(_all_runs(data))
@@ -106,6 +114,7 @@ def test_every_run_went_through_the_fmus_and_the_direct_engine_agrees(report):
     assert cross["columns"] >= 10 and cross["max_abs_difference"] == 0.0  # Gauss-Seidel: bit-identical
 
 
+@QUICK_REPORT
 def test_the_boundary_layer_chatters_at_least_100_times_less_than_the_switching_law(ablation):
     bl, sw, none = ablation["imperfect_mode2"], ablation["imperfect_mode1"], ablation["imperfect_mode0"]
     assert sw["chattering_index"] >= 100.0 * bl["chattering_index"]
@@ -113,6 +122,7 @@ def test_the_boundary_layer_chatters_at_least_100_times_less_than_the_switching_
     assert bl["saturation_share"] == 0.0 and sw["saturation_share"] > 0.1
 
 
+@QUICK_REPORT
 def test_the_robust_term_cuts_the_rms_pitch_error_at_least_four_times(ablation):
     bl, none = ablation["imperfect_mode2"], ablation["imperfect_mode0"]
     assert none["rms_theta_error"] >= 4.0 * bl["rms_theta_error"]
@@ -121,12 +131,14 @@ def test_the_robust_term_cuts_the_rms_pitch_error_at_least_four_times(ablation):
     assert ablation["exact_mode0"]["rms_theta_error"] >= 4.0 * ablation["exact_mode2"]["rms_theta_error"]
 
 
+@QUICK_REPORT
 def test_parasitic_roll_and_yaw_stay_below_2_mrad(report, ablation):
     bl = ablation["imperfect_mode2"]
     assert bl["max_abs_phi"] < 0.002 and bl["max_abs_psi"] < 0.002
     assert report[2]["uncertainty"]["spread"]["max_parasitic"]["max"] < 0.002
 
 
+@QUICK_REPORT
 def test_the_epsilon_sweep_finds_where_the_1_ms_loop_starts_to_chatter(report, ablation):
     data = report[2]
     sweep = data["sweeps"]["epsilon"]["gauss-seidel"]
@@ -149,6 +161,7 @@ def test_the_epsilon_sweep_finds_where_the_1_ms_loop_starts_to_chatter(report, a
     assert limit < predicted <= min(eps for eps, _ in points if eps > limit)
 
 
+@QUICK_REPORT
 def test_coarse_steps_break_both_laws_and_jacobi_breaks_the_layer_sooner(report):
     st = report[2]["sweeps"]["step"]
 
@@ -166,6 +179,7 @@ def test_coarse_steps_break_both_laws_and_jacobi_breaks_the_layer_sooner(report)
     assert st["gauss-seidel/1"]["worse_than_u0_from"]["bad"] is not None
 
 
+@QUICK_REPORT
 def test_verdicts_are_the_ones_the_numbers_give(report):
     out, _, data = report
     claims = data["claims"]
@@ -178,6 +192,7 @@ def test_verdicts_are_the_ones_the_numbers_give(report):
     assert any("boundary-layer law breaks at a coarse step" in c for c in data["contradictions"])
 
 
+@QUICK_REPORT
 def test_report_tables_print_the_numbers_of_metrics_json(report):
     out, _, data = report
     md = (out / "report.md").read_text()
@@ -189,6 +204,7 @@ def test_report_tables_print_the_numbers_of_metrics_json(report):
         assert cells[-1] == f"{rec['wall_time']:.2f}"
 
 
+@QUICK_REPORT
 def test_headline_snippet_links_the_figure_and_holds_the_ablation_table(report):
     out, _, _ = report
     text = (out.parent / "headline.md").read_text()
