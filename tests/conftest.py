@@ -114,8 +114,8 @@ def pytest_collection_modifyitems(session, config, items):
         shared = any(d.scope in ("module", "class", "package") for ds in defs.values() for d in ds)
         mark = item.get_closest_marker("xdist_group")  # a group the test names itself
         if mark is None and (shared or any(name in defs for name in GROUPED_BY)):
-            mark = pytest.mark.xdist_group(module).mark
-            item.add_marker(mark)
+            item.add_marker(pytest.mark.xdist_group(module))
+            mark = item.get_closest_marker("xdist_group")
         if mark is not None:
             grouped.append((0, rank.get(mark.args[0], len(rank)), index, item))
         else:
