@@ -221,7 +221,10 @@ def wait_for_rows(base: Path, out: str, proc: subprocess.Popen) -> None:
         time.sleep(0.02)
 
 
-@pytest.mark.parametrize(("how", "code"), [("group-SIGINT", 130), ("SIGTERM", 143)])
+@pytest.mark.parametrize(("how", "code"), [
+    ("group-SIGINT", 130),
+    # the same path with the other signal and exit code: half a minute more, for .ci/run's slow pass
+    pytest.param("SIGTERM", 143, marks=pytest.mark.slow)])
 def test_an_interrupted_campaign_ends_cleanly_and_resume_completes_the_same_table(finished, how, code):
     base, path, reference = finished
     out = f"stopped-{how}"

@@ -47,6 +47,7 @@ def test_master_flies_the_mission_bit_for_bit_like_the_direct_engine(built, dire
         assert np.array_equal(res.array(name), ref.array(name)), name
 
 
+@pytest.mark.slow  # 30 s of flight through fmpy's own loop, in a process of its own: .ci/run's slow pass
 def test_container_through_fmpy_simulate_equals_the_jacobi_engine(built, direct, tmp_path):
     out = tmp_path / "flight.csv"
     subprocess.run([FMPY, "simulate", str(built.systems["flight"][1]), "--output-interval", "0.001",
