@@ -377,6 +377,8 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3, help="timings of each kind per tree (best of them)")
     parser.add_argument("--base", default=BASE, help="the old code's commit")
     parser.add_argument("--campaign-runs", type=int, default=6, help="0: skip the campaign")
+    parser.add_argument("--record", action="store_true",
+                        help="record the table's figures in docs/figures.json and rewrite the README's copy")
     parser.add_argument("--fmusim-only", action="store_true",
                         help="time only fmusim on the two trees' stand containers")
     parser.add_argument("--child", choices=("build", "serve", "campaign"), help=argparse.SUPPRESS)
@@ -523,46 +525,72 @@ def report(best: dict, load_before, load_after, args, fmusim: str | None) -> Non
 
 
 def markdown(best: dict, load, args) -> None:
-    """The README's performance table, from these figures."""
+    """The README's performance table, from these figures. With ``--record`` every cell is
+    also recorded in docs/figures.json as ``system.*`` (benchmarks/figures.py) and printed
+    between its markers, so the README's copy of the table is rewritten from the record."""
     old, new = best["old"], best["new"]
+    figures: dict[str, tuple[float, str, str]] = {}
 
-    def x(d: dict, k: str) -> str:
-        return f"{SIM_TIME / d[k][0]:.1f}x"
+    def cell(name: str, value: float, text: str, unit: str) -> str:
+        figures[f"system.{name}"] = (round(value, 4), text, unit)
+        return f"<!--fig system.{name}-->{text}<!--/fig-->" if args.record else text
 
-    rows = [("direct engine, real-time factor", "direct engine", "≥ 80x"),
-            ("FMPy master, Gauss-Seidel, in process", "FMPy master (Gauss-Seidel)", "≥ 30x"),
-            ("FMPy master, Jacobi", "FMPy master (Jacobi)", ""),
-            ("`quadfmu simulate`, CSV written, in process", "quadfmu simulate, CSV, in process", "≥ 25x"),
-            ("`quadfmu simulate`, whole process", "quadfmu simulate, whole process", ""),
-            ("container through `fmpy simulate_fmu`", "container, fmpy simulate_fmu", ""),
-            ("`fmpy.ssp.simulate_ssp`", "fmpy.ssp.simulate_ssp", ""),
-            ("fmusim, the stand's container", "fmusim, stand container", "")]
+    def x(d: dict, k: str, name: str) -> str:
+        rtf = SIM_TIME / d[k][0]
+        return cell(name, rtf, f"{rtf:.1f}x", "x real time")
+
+    def ratio(value: float, name: str, digits: int = 2) -> str:
+        return cell(name, value, f"{value:.{digits}f}", "ratio")
+
+    rows = [("direct engine, real-time factor", "direct engine", "≥ 80x", "direct"),
+            ("FMPy master, Gauss-Seidel, in process", "FMPy master (Gauss-Seidel)", "≥ 30x", "master"),
+            ("FMPy master, Jacobi", "FMPy master (Jacobi)", "", "master_jacobi"),
+            ("`quadfmu simulate`, CSV written, in process", "quadfmu simulate, CSV, in process", "≥ 25x",
+             "simulate"),
+            ("`quadfmu simulate`, whole process", "quadfmu simulate, whole process", "", "simulate_process"),
+            ("container through `fmpy simulate_fmu`", "container, fmpy simulate_fmu", "", "container"),
+            ("`fmpy.ssp.simulate_ssp`", "fmpy.ssp.simulate_ssp", "", "simulate_ssp"),
+            ("fmusim, the stand's container", "fmusim, stand container", "", "fmusim")]
     print(f"Markdown (load {_load(load)}, best of {args.repeat}; wall-time real-time factors):\n")
     print("| stand, 10 s at 1 ms | old (" + args.base + ") | new | new/old, wall | new/old, CPU | target |")
     print("|---|---|---|---|---|---|")
-    for label, k, target in rows:
+    for label, k, target, name in rows:
         if k in new and k in old:
-            print(f"| {label} | {x(old, k)} | {x(new, k)} | {new[k][0] / old[k][0]:.2f} | "
-                  f"{new[k][1] / old[k][1]:.2f} | {target} |")
+            print(f"| {label} | {x(old, k, name + '.old')} | {x(new, k, name + '.new')} | "
+                  f"{ratio(new[k][0] / old[k][0], name + '.wall_ratio')} | "
+                  f"{ratio(new[k][1] / old[k][1], name + '.cpu_ratio')} | {target} |")
     if SENSED in new and SENSED not in old:
-        print(f"| FMPy master, the sensed stand (issue 18) | — | {x(new, SENSED)} | | | ≥ 15x |")
+        sensed = x(new, SENSED, "sensed.new")
+        print(f"| FMPy master, the sensed stand (issue 18) | — | {sensed} | | | ≥ 15x |")
     m, d, ssp = "FMPy master (Gauss-Seidel)", "direct engine", "fmpy.ssp.simulate_ssp"
-    print(f"| master / direct engine, wall | {old[m][0] / old[d][0]:.2f} | {new[m][0] / new[d][0]:.2f} "
-          "| | | ≤ 3 |")
+    over_old = ratio(old[m][0] / old[d][0], "master_over_direct.old")
+    over_new = ratio(new[m][0] / new[d][0], "master_over_direct.new")
+    print(f"| master / direct engine, wall | {over_old} | {over_new} | | | ≤ 3 |")
     if ssp in new and ssp in old:
-        print(f"| `simulate_ssp` / master, wall | {old[ssp][0] / old[m][0]:.1f} | "
-              f"{new[ssp][0] / new[m][0]:.1f} | | | ≥ 4 |")
-    for label, k, fmt, target in (
-            ("campaign, runs per minute, 2 workers", "campaign runs per minute (2 workers)", "{:.1f}", ""),
-            ("peak memory of `quadfmu simulate`", "peak memory of quadfmu simulate, MB", "{:.0f} MB",
-             "< 200 MB")):
+        ssp_old = ratio(old[ssp][0] / old[m][0], "ssp_over_master.old", 1)
+        ssp_new = ratio(new[ssp][0] / new[m][0], "ssp_over_master.new", 1)
+        print(f"| `simulate_ssp` / master, wall | {ssp_old} | {ssp_new} | | | ≥ 4 |")
+    for label, k, fmt, unit, target, name in (
+            ("campaign, runs per minute, 2 workers", "campaign runs per minute (2 workers)", "{:.1f}",
+             "runs/min", "", "campaign"),
+            ("peak memory of `quadfmu simulate`", "peak memory of quadfmu simulate, MB", "{:.0f} MB", "MB",
+             "< 200 MB", "memory")):
         if k in new and k in old:
-            print(f"| {label} | {fmt.format(old[k])} | {fmt.format(new[k])} | {new[k] / old[k]:.2f} | | "
-                  f"{target} |")
+            print(f"| {label} | {cell(name + '.old', old[k], fmt.format(old[k]), unit)} | "
+                  f"{cell(name + '.new', new[k], fmt.format(new[k]), unit)} | "
+                  f"{ratio(new[k] / old[k], name + '.ratio')} | | {target} |")
     bo, bn = _breakdown(old, 1), _breakdown(new, 1)
     for k in bo:
-        ratio = f"{bn[k] / bo[k]:.2f}" if bo[k] > 0 else ""
-        print(f"| master per step, {k} (CPU µs) | {bo[k]:.1f} | {bn[k]:.1f} | {ratio} | | |")
+        slug = "step_" + k.replace(", ", "_").replace(" ", "_")
+        r = ratio(bn[k] / bo[k], slug + ".ratio") if bo[k] > 0 else ""
+        print(f"| master per step, {k} (CPU µs) | {cell(slug + '.old', bo[k], f'{bo[k]:.1f}', 'µs')} | "
+              f"{cell(slug + '.new', bn[k], f'{bn[k]:.1f}', 'µs')} | {r} | | |")
+    if args.record:
+        figures["system.load"] = (round(load[0], 2), _load(load), "load average (1, 5, 15 min)")
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from figures import record
+
+        record(figures, "benchmarks/bench_system.py")
 
 
 def _load(avg) -> str:
