@@ -232,11 +232,26 @@ static void flush_log(qfmu_slave* s)
     if (P.list_set_slice(s->queue, 0, k, NULL) != 0) P.err_clear();
 }
 
-/* The fatal message for the exception set now (or for what, when none is set), cleared. */
-static void log_fatal(qfmu_slave* s, const char* tag, const char* what)
+/* A fatal answer, as PythonFMU's handle_py_exception gives it, in its order: the messages the
+ * slave queued, then "Fatal py exception encountered: <tag>" and the exception's repr (or
+ * what, for a failure of our own).  raised: the slave's method raised, so the references
+ * PythonFMU drops there are dropped too (PythonFMU releases the class, the slave and the log
+ * queue there and again in fmi2FreeInstance; the adapter took one more of each before
+ * raising); not when our own part failed (no memory, a result that is not a list of floats). */
+static int fatal(qfmu_slave* s, const char* tag, const char* what, int raised)
 {
     PyObject *type = NULL, *value = NULL, *tb = NULL;
-    P.err_fetch(&type, &value, &tb);
+    P.err_fetch(&type, &value, &tb); /* kept aside while the queue is read */
+    flush_log(s);
+    if (raised) {
+        PyObject* cls = P.type(s->slave);
+        if (cls) {
+            P.decref(cls);
+            P.decref(cls);
+        }
+        P.decref(s->slave);
+        P.decref(s->queue);
+    }
     PyObject* r = value ? P.repr(value) : NULL;
     PyObject* r8 = utf8(r);
     const char* detail = r8 ? P.bytes_as(r8) : NULL;
@@ -252,44 +267,6 @@ static void log_fatal(qfmu_slave* s, const char* tag, const char* what)
     PyObject* refs[] = {type, value, tb, r, r8};
     for (size_t j = 0; j < sizeof refs / sizeof *refs; ++j)
         if (refs[j]) P.decref(refs[j]);
-}
-
-/* The slave's method raised: what PythonFMU's handle_py_exception does, in its order. */
-static int raised(qfmu_slave* s, const char* tag)
-{
-    PyObject *type = NULL, *value = NULL, *tb = NULL;
-    P.err_fetch(&type, &value, &tb); /* kept aside while the queue is read */
-    flush_log(s);
-    /* PythonFMU releases its references to the class, the slave and the log queue here, and
-     * again in fmi2FreeInstance; the adapter took one more of each before raising */
-    PyObject* cls = P.type(s->slave);
-    if (cls) {
-        P.decref(cls);
-        P.decref(cls);
-    }
-    P.decref(s->slave);
-    P.decref(s->queue);
-    if (P.err_occurred()) P.err_clear();
-    if (type) {
-        void (*restore)(PyObject*, PyObject*, PyObject*) =
-            (void (*)(PyObject*, PyObject*, PyObject*))qfmu_python_symbol("PyErr_Restore");
-        if (restore) restore(type, value, tb); /* it takes the references */
-        else {
-            P.decref(type);
-            if (value) P.decref(value);
-            if (tb) P.decref(tb);
-        }
-    }
-    log_fatal(s, tag, NULL);
-    return 4;
-}
-
-/* Our own part failed (no memory, a result that is not a list of floats): fatal, but no
- * reference of PythonFMU's is dropped, as the slave's method did not raise. */
-static int failed(qfmu_slave* s, const char* tag, const char* what)
-{
-    flush_log(s);
-    log_fatal(s, tag, what);
     return 4;
 }
 
@@ -337,12 +314,12 @@ int qfmu_slave_set_real(qfmu_slave* s, const unsigned int* vr, size_t n, const d
         }
     }
     if (!vals) {
-        r = failed(s, s->names->set_tag, NULL);
+        r = fatal(s, s->names->set_tag, NULL, 0);
     } else {
         PyObject* res = P.call(s->set, vrs, vals, NULL);
         P.decref(vals);
         if (!res) {
-            r = raised(s, s->names->set_tag);
+            r = fatal(s, s->names->set_tag, NULL, 1);
         } else {
             P.decref(res);
             flush_log(s);
@@ -359,20 +336,20 @@ int qfmu_slave_get_real(qfmu_slave* s, const unsigned int* vr, size_t n, double*
     PyObject* vrs = vr_list(s, 1, vr, n);
     PyObject* res = vrs ? P.call(s->get, vrs, NULL) : NULL;
     if (!vrs) {
-        r = failed(s, s->names->get_tag, NULL);
+        r = fatal(s, s->names->get_tag, NULL, 0);
     } else if (!res) {
-        r = raised(s, s->names->get_tag);
+        r = fatal(s, s->names->get_tag, NULL, 1);
     } else {
         Py_ssize_t k = P.list_size(res);
         if (k < (Py_ssize_t)n_values) {
             if (P.err_occurred()) P.err_clear();
-            r = failed(s, s->names->get_tag, "the slave's values are not a list of one float per value asked for");
+            r = fatal(s, s->names->get_tag, "the slave's values are not a list of one float per value asked for", 0);
         }
         for (size_t i = 0; r == 0 && i < n_values; ++i) {
             double x = P.float_as(P.list_get(res, (Py_ssize_t)i));
             if (x == -1.0 && P.err_occurred()) {
                 P.err_clear();
-                r = failed(s, s->names->get_tag, "a value the slave answered is not a float");
+                r = fatal(s, s->names->get_tag, "a value the slave answered is not a float", 0);
             }
             values[i] = x;
         }
@@ -393,9 +370,9 @@ int qfmu_slave_do_step(qfmu_slave* s, double t, double h, int* terminate)
     if (pt) P.decref(pt);
     if (ph) P.decref(ph);
     if (!ph) {
-        r = failed(s, s->names->step_tag, NULL);
+        r = fatal(s, s->names->step_tag, NULL, 0);
     } else if (!res) {
-        r = raised(s, s->names->step_tag);
+        r = fatal(s, s->names->step_tag, NULL, 1);
     } else if (s->names->fmi3) {
         /* pythonfmu3: the result's status if it has one, else its truth; terminateSimulation */
         r = 0;
