@@ -180,19 +180,33 @@ def built3(built, tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def fmi3_host(tmp_path_factory) -> Path:
-    """tests/interop/c_host/fmi3_host.c compiled: a minimal FMI 3.0 co-simulation C host."""
+def compile_c_host(tmp_path_factory):
+    """``compile(name)``: tests/interop/c_host/<name>.c compiled (with -ldl) into a fresh folder,
+    once per session and name; the test is skipped when there is no C compiler."""
     import shutil
     import subprocess
 
-    cc = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
-    if cc is None:
-        pytest.skip("no C compiler (cc, gcc or clang)")
-    exe = tmp_path_factory.mktemp("fmi3_host") / "fmi3_host"
-    source = ROOT / "tests" / "interop" / "c_host" / "fmi3_host.c"
-    subprocess.run([cc, "-O2", "-std=c99", "-Wall", "-o", str(exe), str(source), "-ldl"],
-                   check=True, capture_output=True, text=True)
-    return exe
+    made: dict[str, Path] = {}
+
+    def compile(name: str) -> Path:
+        if name not in made:
+            cc = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
+            if cc is None:
+                pytest.skip("no C compiler (cc, gcc or clang)")
+            exe = tmp_path_factory.mktemp(name) / name
+            source = ROOT / "tests" / "interop" / "c_host" / f"{name}.c"
+            subprocess.run([cc, "-O2", "-std=c99", "-Wall", "-o", str(exe), str(source), "-ldl"],
+                           check=True, capture_output=True, text=True)
+            made[name] = exe
+        return made[name]
+
+    return compile
+
+
+@pytest.fixture(scope="session")
+def fmi3_host(compile_c_host) -> Path:
+    """tests/interop/c_host/fmi3_host.c compiled: a minimal FMI 3.0 co-simulation C host."""
+    return compile_c_host("fmi3_host")
 
 
 def _load(name: str, path: Path):

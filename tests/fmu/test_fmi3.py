@@ -512,7 +512,8 @@ def _clean(tmp_path: Path) -> dict[str, str]:
     return {"PATH": "/usr/bin:/bin", "XDG_CACHE_HOME": str(tmp_path / "cache")}
 
 
-def test_a_c_host_runs_the_fmi3_container_through_its_loader_as_the_fmi2_one(fmi3_host, built3, tmp_path):
+def test_a_c_host_runs_the_fmi3_container_through_its_loader_as_the_fmi2_one(
+        fmi3_host, compile_c_host, built3, tmp_path):
     """From ``env -i``: the FMI 3.0 container in tests/interop/c_host/fmi3_host.c gives the FMI 2.0
     container's outputs in fmi2_host.c (the same steps t_k = k*h), bit for bit."""
     folder3, md3 = _container3(built3, tmp_path)
@@ -522,10 +523,7 @@ def test_a_c_host_runs_the_fmi3_container_through_its_loader_as_the_fmi2_one(fmi
                            "0.001", str(csv3), "--outputs", ",".join(str(v.valueReference) for v in outputs)],
                           env=_clean(tmp_path), capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    cc = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
-    host2 = tmp_path / "fmi2_host"
-    subprocess.run([cc, "-O2", "-std=c99", "-Wall", "-o", str(host2),
-                    str(ROOT / "tests" / "interop" / "c_host" / "fmi2_host.c"), "-ldl"], check=True)
+    host2 = compile_c_host("fmi2_host")
     folder2 = Path(extract(str(built3.systems["stand"][1]), unzipdir=str(tmp_path / "stand2")))
     md2 = read_model_description(str(folder2))
     vr2 = {v.name: v.valueReference for v in md2.modelVariables}

@@ -72,14 +72,8 @@ CASES = {
 
 
 @pytest.fixture(scope="module")
-def host(tmp_path_factory) -> Path:
-    cc = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
-    if cc is None:
-        pytest.skip("no C compiler (cc, gcc or clang)")
-    exe = tmp_path_factory.mktemp("c_host") / "fmi2_host"
-    subprocess.run([cc, "-O2", "-std=c99", "-Wall", "-o", str(exe), str(SOURCE), "-ldl"],
-                   check=True, capture_output=True, text=True)
-    return exe
+def host(compile_c_host) -> Path:
+    return compile_c_host(SOURCE.stem)
 
 
 def fmu_of(built, case: str) -> Path:

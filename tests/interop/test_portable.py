@@ -200,15 +200,8 @@ def test_an_fmi3_container_whose_inner_fmu_cannot_start_returns_null_with_its_me
 
 
 @pytest.fixture(scope="module")
-def seq_host(tmp_path_factory) -> Path:
-    cc = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
-    if cc is None:
-        pytest.skip("no C compiler (cc, gcc or clang)")
-    exe = tmp_path_factory.mktemp("seq_host") / "seq_host"
-    source = HERE / "c_host" / "seq_host.c"
-    subprocess.run([cc, "-O2", "-std=c99", "-Wall", "-o", str(exe), str(source), "-ldl"],
-                   check=True, capture_output=True, text=True)
-    return exe
+def seq_host(compile_c_host) -> Path:
+    return compile_c_host("seq_host")
 
 
 def test_standalone_fmus_share_one_interpreter_after_the_first_ones_folder_is_deleted(
