@@ -42,6 +42,8 @@ from quadfmu.fmi.packaging import (
     BuildError,
     fix_model_description,
     fix_model_description3,
+    installed_modules,
+    installed_package,
     load_component,
     write_zip,
 )
@@ -128,13 +130,15 @@ def _stage(tmp_path: Path, model: str, fmi: str) -> tuple[Path, list[Path]]:
     return script, [pkg, comps]
 
 
+_ENTRY_IMPORTS = (*(module for module, _ in _FRONT_ENDS.values()), "quadfmu_components")
+"""What an entry script imports (:func:`entry_script`): the front ends hold PythonFMU's classes."""
+
+
 def build_fmu(component: str, out_dir: Path, stop_time: float = STOP_TIME,
               step: float = STEP, standalone: bool = True) -> Path:
     """Build and finish one FMI 2.0 FMU (``component`` is plant, controller, wind or position);
     ``standalone``: with the building interpreter bundled (:mod:`quadfmu.fmi.standalone`) when
     it can be."""
-    from pythonfmu import FmuBuilder
-
     if component not in ALL_FMUS:
         raise BuildError(f"unknown component {component!r}; known: {', '.join(ALL_FMUS)}")
     model = ALL_FMUS[component]
@@ -144,8 +148,13 @@ def build_fmu(component: str, out_dir: Path, stop_time: float = STOP_TIME,
     with tempfile.TemporaryDirectory(prefix="quadfmu_build_") as tmp:
         tmp_path = Path(tmp)
         script, project = _stage(tmp_path, model, "2.0")
+        # the installed PythonFMU, not an FMU's bundled copy (no binaries) that a run in this
+        # process left in sys.modules
         try:
-            raw = FmuBuilder.build_FMU(script, dest=tmp_path / "out", project_files=project, **FLAGS)
+            with installed_modules(("pythonfmu",), (script.stem, *_ENTRY_IMPORTS)):
+                from pythonfmu import FmuBuilder
+
+                raw = FmuBuilder.build_FMU(script, dest=tmp_path / "out", project_files=project, **FLAGS)
         except Exception as err:  # PythonFMU raises plain exceptions
             raise BuildError(f"PythonFMU could not build {model}: {err}") from err
         target = out_dir / f"{model}.fmu"
@@ -157,11 +166,8 @@ def build_fmu3(component: str, out_dir: Path, stop_time: float = STOP_TIME,
                step: float = STEP, standalone: bool = True) -> Path:
     """Build and finish one FMI 3.0 co-simulation FMU with pythonfmu3, from the same component
     (``standalone`` as for :func:`build_fmu`)."""
-    try:
-        from pythonfmu3 import FmuBuilder
-    except ImportError as err:
-        raise BuildError(f"FMI 3.0 FMUs need pythonfmu3 (pip install pythonfmu3==0.3.4): {err}") from None
-
+    if installed_package("pythonfmu3") is None:
+        raise BuildError("FMI 3.0 FMUs need pythonfmu3 (pip install pythonfmu3==0.3.4): it is not installed")
     if component not in ALL_FMUS:
         raise BuildError(f"unknown component {component!r}; known: {', '.join(ALL_FMUS)}")
     model = ALL_FMUS[component]
@@ -173,8 +179,12 @@ def build_fmu3(component: str, out_dir: Path, stop_time: float = STOP_TIME,
         script, project = _stage(tmp_path, model, "3.0")
         try:
             # the flags are set again, whole, by fix_model_description3 (pythonfmu3 writes
-            # canHandleVariableCommunicationStepSize from another option's value)
-            raw = FmuBuilder.build_FMU(script, dest=tmp_path / "out", project_files=project)
+            # canHandleVariableCommunicationStepSize from another option's value); the installed
+            # pythonfmu3, as for build_fmu
+            with installed_modules(("pythonfmu3",), (script.stem, *_ENTRY_IMPORTS)):
+                from pythonfmu3 import FmuBuilder
+
+                raw = FmuBuilder.build_FMU(script, dest=tmp_path / "out", project_files=project)
         except Exception as err:  # pythonfmu3 raises plain exceptions
             raise BuildError(f"pythonfmu3 could not build {model}: {err}") from err
         target = out_dir / f"{model}.fmu"

@@ -244,12 +244,16 @@ _EXPORTS3 = ("fmi3InstantiateCoSimulation", "fmi3DoStep", "fmi3EnterInitializati
 
 
 def fmi3_headers() -> Path | None:
-    """The FMI 3.0 standard headers that pythonfmu3 ships (types only are used), or None."""
-    try:
-        import pythonfmu3
-    except ImportError:
+    """The FMI 3.0 standard headers that the installed pythonfmu3 ships (types only are used),
+    or None. The installed package's, not the imported module's: an FMI 3.0 FMU run in this
+    process may have left its bundled copy of pythonfmu3, which has no headers, in sys.modules
+    (:func:`quadfmu.fmi.packaging.installed_package`)."""
+    from quadfmu.fmi.packaging import installed_package
+
+    package = installed_package("pythonfmu3")
+    if package is None:
         return None
-    folder = Path(pythonfmu3.__file__).resolve().parent / "pythonfmu-export" / "src" / "fmi"
+    folder = package / "pythonfmu-export" / "src" / "fmi"
     return folder if (folder / "fmi3FunctionTypes.h").is_file() else None
 
 

@@ -161,12 +161,14 @@ def build_bundle(paths: list[Path], imports: list[str]) -> Bundle:
 def fmu_bundle() -> Bundle:
     """The bundle of this project's FMUs (their components, PythonFMU's slave module), built
     once per process."""
-    import pythonfmu
-
-    from quadfmu.fmi.packaging import ALL_FMUS, COMPONENT_DIR
+    from quadfmu.fmi.packaging import ALL_FMUS, COMPONENT_DIR, installed_package
 
     package_root = Path(__file__).resolve().parents[2]
-    paths = [COMPONENT_DIR, package_root, Path(pythonfmu.__file__).resolve().parents[1]]
+    pythonfmu = installed_package("pythonfmu")  # not an FMU's copy that a run left in sys.modules
+    if pythonfmu is None:
+        return Bundle(note="note: the FMUs are built without a bundled interpreter (PythonFMU is not "
+                           "installed) (docs/interop.md)")
+    paths = [COMPONENT_DIR, package_root, pythonfmu.parent]
     try:
         return build_bundle(paths, [*ALL_FMUS.values(), "pythonfmu.fmi2slave"])
     except (OSError, RuntimeError, subprocess.SubprocessError) as err:

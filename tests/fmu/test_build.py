@@ -201,3 +201,29 @@ def test_a_loop_the_container_cannot_initialize_is_refused():
     with pytest.raises(BuildError, match="plant, controller, sensors form a loop"):
         initialization_order(looped)
     assert sorted(initialization_order(stand)) == sorted(stand.connections)
+
+
+def test_a_build_after_fmus_ran_in_process_uses_the_installed_pythonfmu(built3, tmp_path):
+    """An FMU run in process leaves its bundled copy of pythonfmu (pythonfmu3) in sys.modules
+    when the host had not imported it: that copy has no binaries and no FMI 3.0 headers. A
+    build in the same process still uses the installed packages (the same bytes as the shared
+    build), finds the headers, and leaves the FMUs' copies where they were."""
+    code = f"""
+import sys
+from pathlib import Path
+from fmpy import simulate_fmu
+from quadfmu.fmi.build import build_fmu, build_fmu3
+from quadfmu.fmi.loader import fmi3_headers
+simulate_fmu({str(built3.fmus['wind'])!r}, stop_time=0.002, step_size=0.001)
+simulate_fmu({str(built3.fmus3['wind'])!r}, stop_time=0.002, step_size=0.001)
+shadows = {{n: sys.modules[n] for n in ("pythonfmu", "pythonfmu3")}}
+assert all("/resources/" in m.__file__ for m in shadows.values()), [m.__file__ for m in shadows.values()]
+out = Path({str(tmp_path)!r})
+print(build_fmu("wind", out / "2").read_bytes() == Path({str(built3.fmus['wind'])!r}).read_bytes())
+print(build_fmu3("wind", out / "3").read_bytes() == Path({str(built3.fmus3['wind'])!r}).read_bytes())
+print(fmi3_headers() is not None)
+print(all(sys.modules[n] is m for n, m in shadows.items()))
+"""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stdout.split() == ["True"] * 4, proc.stdout
