@@ -28,6 +28,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Protocol
 
+from quadfmu.interrupt import shielded
 from quadfmu.models.errors import QuadFmuError
 from quadfmu.results.errors import ResultsWriteError
 from quadfmu.results.table import Result, _check_names
@@ -122,8 +123,9 @@ class Recorder:
             note = getattr(err, "add_note", None)
             if note is not None:
                 note(f"also: {late}")
-        if getattr(err, "result", False) is None:
-            err.result = self.result  # type: ignore[attr-defined]
+        finally:  # also when a second signal, held while the files were finished, raises now
+            if getattr(err, "result", False) is None:
+                err.result = self.result  # type: ignore[attr-defined]
 
     def start(self, columns: Sequence[str], meta: Mapping[str, Any] | None = None,
               signals: Mapping[str, tuple[str, str]] | None = None) -> None:
@@ -154,9 +156,10 @@ class Recorder:
         self._state = "recording"
         opened: list[Writer] = []
         try:
-            for w in self.writers:
-                w.open(self.columns, self.meta, self.signals)
-                opened.append(w)
+            with shielded():  # a second Ctrl-C between a writer's temporary file and its record
+                for w in self.writers:
+                    w.open(self.columns, self.meta, self.signals)
+                    opened.append(w)
         except BaseException:
             for w in opened:
                 w.discard()
@@ -187,6 +190,12 @@ class Recorder:
             return self.result
         if self._state == "new":
             raise QuadFmuError("the recorder was never started")
+        # a second Ctrl-C (quadfmu.interrupt) waits until the files are renamed or removed: cut
+        # short here, it left a writer's temporary file behind
+        with shielded():
+            return self._finish(partial)
+
+    def _finish(self, partial: str | None) -> Result | None:
         self._state = "finished"
         started = time.perf_counter()
         failure: BaseException | None = None

@@ -317,3 +317,43 @@ def test_a_second_ctrl_c_stops_at_once_and_still_blames_no_fmu(built, tmp_path):
     partial = read(partial_path(out))
     assert len(partial) > 4000 and partial.meta["partial"].startswith("interrupted by SIGINT")
     assert not out.exists() and not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
+
+
+@pytest.mark.parametrize("stage", ["open", "write", "close"])
+def test_a_second_signal_while_the_files_are_finished_waits_until_they_are(tmp_path, stage):
+    """The race behind a temporary file left by a double Ctrl-C: the first SIGINT stops the
+    run, the second lands while the recorder opens, writes or renames the file. It is held
+    until the recorder is done (quadfmu.interrupt.shielded), then raised: the file is there,
+    partial (nothing at all when the file was being opened), and no temporary file is left."""
+    from quadfmu.interrupt import Interrupted, stop_on_signals
+
+    class Interrupting:
+        """A CSV writer that receives both signals inside one of its calls."""
+
+        def __init__(self, target):
+            self.inner = writer_for(target)
+            self.target = target
+
+        def __getattr__(self, name):
+            call = getattr(self.inner, name)
+            if name != stage:
+                return call
+
+            def twice(*args):
+                signal.raise_signal(signal.SIGINT)  # the first: the flag only
+                signal.raise_signal(signal.SIGINT)  # the second: at once, or held
+                return call(*args)
+            return twice
+
+    out = tmp_path / "r.csv"
+    recorder = Recorder([Interrupting(out)], chunk_rows=4)
+    with pytest.raises(Interrupted), stop_on_signals():
+        with recorder.recording(["time", "x"], {}):
+            for k in range(10):
+                recorder.record(k * 0.001, (float(k),))
+            raise Interrupted(signal.SIGINT, "at the end of the loop")
+    assert not list(tmp_path.glob("*.tmp")), sorted(p.name for p in tmp_path.iterdir())
+    if stage == "open":  # stopped before the run: nothing written
+        assert not list(tmp_path.iterdir())
+    else:
+        assert read(partial_path(out)).meta["partial"].startswith("interrupted by SIGINT")
