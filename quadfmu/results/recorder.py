@@ -35,6 +35,8 @@ from quadfmu.results.table import Result, _check_names
 
 CHUNK_ROWS = 4096
 """Rows per chunk: 1.6 MB for the system's 51 columns."""
+_TIME = struct.Struct("=d")
+"""A row's first value, its time."""
 
 TIME_SIGNAL = ("s", "Communication point t_k = t_0 + k h")
 """Unit and description of the ``time`` column."""
@@ -81,9 +83,10 @@ class Recorder:
         self.meta: dict[str, Any] = dict(meta or {})
         self.chunk_rows = chunk_rows
         self.columns: tuple[str, ...] = ()
-        self.rows = 0
-        """Rows recorded so far."""
-        self.first_time = self.last_time = float("nan")
+        self._flushed = 0  # rows of the chunks flushed so far, and their first and last times
+        self._first = self._last = float("nan")
+        self._row_bytes = 8
+        self._off = 0
         self.partial: str | None = None
         """Why the run stopped early (None: it completed, or runs still)."""
         self.outputs: list[Path] = []
@@ -176,12 +179,28 @@ class Recorder:
         """One communication point: its time and the other columns' values, in order."""
         self._pack(self._buf, self._off, t, *values)
         self._off += self._row_bytes
-        if self.rows == 0:
-            self.first_time = t
-        self.rows += 1
-        self.last_time = t
         if self._off == self._cap:
             self._flush()
+
+    # the counts are read off the chunks (record() does nothing more per row than pack it)
+    @property
+    def rows(self) -> int:
+        """Rows recorded so far."""
+        return self._flushed + self._off // self._row_bytes
+
+    @property
+    def first_time(self) -> float:
+        """The time of the first row recorded (nan before it)."""
+        if self._flushed:
+            return self._first
+        return _TIME.unpack_from(self._buf, 0)[0] if self._off else float("nan")
+
+    @property
+    def last_time(self) -> float:
+        """The time of the last row recorded (nan before it)."""
+        if self._off:
+            return _TIME.unpack_from(self._buf, self._off - self._row_bytes)[0]
+        return self._last
 
     def finish(self, partial: str | None = None) -> Result | None:
         """Flush the last chunk and finish every file: complete, or partial with ``partial``
@@ -241,6 +260,10 @@ class Recorder:
         if self._off == 0:
             return
         rows = self._off // self._row_bytes
+        if not self._flushed:
+            self._first = _TIME.unpack_from(self._buf, 0)[0]
+        self._last = _TIME.unpack_from(self._buf, self._off - self._row_bytes)[0]
+        self._flushed += rows
         chunk = memoryview(self._buf)[: self._off]
         if self._keep:
             values = array("d")
