@@ -1,6 +1,8 @@
 """Write the reference results of tests/reference/ from the code as it is now.
 
-    .venv/bin/python tests/reference/record.py
+    .venv/bin/python tests/reference/record.py [RUN ...]
+
+(only the runs named, the others' records kept; default: every run)
 
 Run it only when a change is meant to change the results (and say so in the commit): the
 test tests/reference/test_reference.py holds every later change to these exact bits.
@@ -27,7 +29,7 @@ def main() -> None:
     try:
         built = build_all(work / "fmus", work / "ssp", container=True, log=lambda *_: None)
         (work / "out").mkdir()
-        runs.record(built, work / "out")
+        runs.record(built, work / "out", only=sys.argv[1:])
     finally:
         shutil.rmtree(work, ignore_errors=True)
 

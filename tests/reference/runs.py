@@ -2,7 +2,9 @@
 
 Every shipped system (the stand, 10 s; free flight, 30 s; both at 1 ms, default parameters)
 through every engine: the direct engine and the FMPy master, each Gauss-Seidel and Jacobi,
-and the system's container FMU through FMPy's ``simulate_fmu``. A run is kept as
+and the system's container FMU through FMPy's ``simulate_fmu``; the systems with motors and
+sensors through the direct engine and the master (their containers equal the Jacobi engine:
+tests/system/test_sensed.py). A run is kept as
 
 * the SHA-256 of each column's full float64 data (little-endian bytes, every row), in
   ``manifest.json``: an exact, compact check of the whole run;
@@ -41,6 +43,12 @@ RUNS: dict[str, tuple[str, str, str]] = {
     "flight-master-gauss-seidel": ("flight", "master", "gauss-seidel"),
     "flight-master-jacobi": ("flight", "master", "jacobi"),
     "flight-container": ("flight", "container", "jacobi"),
+    # with motors and sensors (issue 18), recorded from df42743
+    "stand_sensed-direct-gauss-seidel": ("stand_sensed", "direct", "gauss-seidel"),
+    "stand_sensed-direct-jacobi": ("stand_sensed", "direct", "jacobi"),
+    "stand_sensed-master-gauss-seidel": ("stand_sensed", "master", "gauss-seidel"),
+    "flight_sensed-direct-gauss-seidel": ("flight_sensed", "direct", "gauss-seidel"),
+    "flight_sensed-master-jacobi": ("flight_sensed", "master", "jacobi"),
 }
 
 _CONTAINER_CHILD = """
@@ -56,7 +64,7 @@ np.savez(sys.argv[3], names=np.array(names), data=np.column_stack([res[n].astype
 def stop_time(system: str) -> float:
     from quadfmu.models.scenario import FLIGHT_STOP_TIME, STOP_TIME
 
-    return FLIGHT_STOP_TIME if system == "flight" else STOP_TIME
+    return FLIGHT_STOP_TIME if system.startswith("flight") else STOP_TIME
 
 
 def run(name: str, built: Any, tmp: Path) -> tuple[list[str], np.ndarray]:
@@ -122,13 +130,21 @@ def compare(name: str, names: list[str], data: np.ndarray) -> list[str]:
     return where
 
 
-def record(built: Any, tmp: Path, log: Callable[[str], None] = print) -> None:
-    """Run every :data:`RUNS` entry and (over)write the manifest and the .npz files."""
+def record(built: Any, tmp: Path, log: Callable[[str], None] = print,
+           only: list[str] | None = None) -> None:
+    """Run every :data:`RUNS` entry (or those of ``only``, keeping the others' records) and
+    (over)write the manifest and the .npz files."""
     manifest: dict[str, Any] = {"every": EVERY, "runs": {}}
-    for name in RUNS:
+    if only:
+        unknown = sorted(set(only) - set(RUNS))
+        if unknown:
+            raise SystemExit(f"no such reference run: {', '.join(unknown)}; known: {', '.join(RUNS)}")
+        manifest = json.loads(MANIFEST.read_text())
+    for name in only or RUNS:
         names, data = run(name, built, tmp)
         manifest["runs"][name] = fingerprint(names, data)
         np.savez_compressed(HERE / f"{name}.npz",
                             rows=np.ascontiguousarray(data[::EVERY], dtype="<f8"))
         log(f"{name}: {data.shape[0]} rows x {data.shape[1]} columns")
+    manifest["runs"] = {n: manifest["runs"][n] for n in RUNS if n in manifest["runs"]}
     MANIFEST.write_text(json.dumps(manifest, indent=1, sort_keys=False) + "\n")

@@ -1,10 +1,12 @@
 """Every shipped system through every engine gives the recorded results, bit for bit.
 
 The references (tests/reference/manifest.json and the .npz files, see runs.py) were recorded
-from the code of commit 201e367 by tests/reference/record.py. A change that is meant to keep
+from the code of commit 201e367 by tests/reference/record.py, those of the systems with motors
+and sensors from df42743. A change that is meant to keep
 the results (a faster step, a new code path off by default) must pass these unchanged.
-The stand through the direct engine and the master runs here; the 30 s flights and the
-containers are marked slow (.ci/run runs them)."""
+The stand (with and without motors and sensors) through the direct engine and the master
+runs here; the 30 s flights, the containers and the other sensed runs are marked slow
+(.ci/run runs them)."""
 
 from __future__ import annotations
 
@@ -22,7 +24,8 @@ runs = importlib.util.module_from_spec(_spec)
 sys.modules[_spec.name] = runs
 _spec.loader.exec_module(runs)
 
-FAST = ("stand-direct-gauss-seidel", "stand-direct-jacobi", "stand-master-gauss-seidel")
+FAST = ("stand-direct-gauss-seidel", "stand-direct-jacobi", "stand-master-gauss-seidel",
+        "stand_sensed-direct-gauss-seidel")
 
 
 @pytest.mark.parametrize("name", [
@@ -48,6 +51,7 @@ def test_every_run_has_its_reference_and_the_engines_agree():
             assert by[f"{system}-master-{alg}"] == by[f"{system}-direct-{alg}"], (system, alg)
         box, jac = by[f"{system}-container"]["sha256"], by[f"{system}-direct-jacobi"]["sha256"]
         assert {c: jac[c] for c in box} == box, system
+    assert by["stand_sensed-master-gauss-seidel"] == by["stand_sensed-direct-gauss-seidel"]
 
 
 def test_a_changed_bit_is_found_and_located(built, tmp_path):
