@@ -18,7 +18,7 @@ from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from quadfmu.interrupt import STOP, Interrupted, stop_on_signals
+from quadfmu.interrupt import STOP, Interrupted, shielded, stop_on_signals
 from quadfmu.models.errors import QuadFmuError, SimulationError
 from quadfmu.results import Recorder
 
@@ -71,7 +71,7 @@ def _run(args: argparse.Namespace, overrides: Mapping[str, str], stop: float, st
     if plot is not None:  # the stand's plot draws a few columns; the flight's, every one
         keep = ([c for c in PLOT_COLUMNS if record is None or c in record]
                 if not system.startswith("flight") else None)
-    recorder = Recorder([writer_for(output)], keep=keep)
+    recorder = Recorder([writer_for(output)], keep=keep, guard=shielded)
     started = time.perf_counter()
     failure: BaseException | None = None
     try:

@@ -23,12 +23,11 @@ import struct
 import threading
 import time
 from array import array
-from collections.abc import Iterable, Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from contextlib import AbstractContextManager, contextmanager, nullcontext
 from pathlib import Path
 from typing import Any, Protocol
 
-from quadfmu.interrupt import shielded
 from quadfmu.models.errors import QuadFmuError
 from quadfmu.results.errors import ResultsWriteError
 from quadfmu.results.table import Result, _check_names
@@ -70,11 +69,14 @@ class Recorder:
     memory for the returned :class:`Result`: every column (None, the default), a list of
     names (``time`` is always kept with them), or ``()`` for none (the run then returns
     None). ``signals`` gives (unit, description) per column, for the files' metadata; the
-    engine adds what it knows. ``meta`` is merged into the run's own."""
+    engine adds what it knows. ``meta`` is merged into the run's own. ``guard`` makes the
+    context that opening and finishing the files run in: ``quadfmu simulate`` passes
+    :func:`quadfmu.interrupt.shielded`, so that a second Ctrl-C waits until they are done."""
 
     def __init__(self, writers: Sequence[Writer] = (), keep: Iterable[str] | None = None,
                  signals: Mapping[str, tuple[str, str]] | None = None,
-                 meta: Mapping[str, Any] | None = None, chunk_rows: int = CHUNK_ROWS) -> None:
+                 meta: Mapping[str, Any] | None = None, chunk_rows: int = CHUNK_ROWS,
+                 guard: Callable[[], AbstractContextManager] = nullcontext) -> None:
         if chunk_rows < 1:
             raise QuadFmuError(f"chunk_rows must be >= 1, got {chunk_rows}")
         self.writers = list(writers)
@@ -82,6 +84,7 @@ class Recorder:
         self.signals = dict(signals or {})
         self.meta: dict[str, Any] = dict(meta or {})
         self.chunk_rows = chunk_rows
+        self._guard = guard
         self.columns: tuple[str, ...] = ()
         self._flushed = 0  # rows of the chunks flushed so far, and their first and last times
         self._first = self._last = float("nan")
@@ -159,7 +162,7 @@ class Recorder:
         self._state = "recording"
         opened: list[Writer] = []
         try:
-            with shielded():  # a second Ctrl-C between a writer's temporary file and its record
+            with self._guard():  # a second Ctrl-C between a writer's temporary file and its record
                 for w in self.writers:
                     w.open(self.columns, self.meta, self.signals)
                     opened.append(w)
@@ -209,9 +212,9 @@ class Recorder:
             return self.result
         if self._state == "new":
             raise QuadFmuError("the recorder was never started")
-        # a second Ctrl-C (quadfmu.interrupt) waits until the files are renamed or removed: cut
-        # short here, it left a writer's temporary file behind
-        with shielded():
+        # ``guard``: a second Ctrl-C waits until the files are renamed or removed (cut short
+        # here, it left a writer's temporary file behind)
+        with self._guard():
             return self._finish(partial)
 
     def _finish(self, partial: str | None) -> Result | None:

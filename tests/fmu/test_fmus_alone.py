@@ -25,8 +25,9 @@ FMPY = str(Path(sys.executable).parent / "fmpy")
 
 def fmpy_simulate(fmu: Path, out: Path, *extra: str) -> dict[str, np.ndarray]:
     """``fmpy simulate`` in a fresh interpreter, so the FMU imports its bundled quadfmu."""
-    subprocess.run([FMPY, "simulate", str(fmu), "--output-file", str(out), *extra],
-                   check=True, capture_output=True, text=True, cwd=out.parent)
+    proc = subprocess.run([FMPY, "simulate", str(fmu), "--output-file", str(out), *extra],
+                          capture_output=True, text=True, cwd=out.parent)
+    assert proc.returncode == 0, f"fmpy simulate exited {proc.returncode}:\n{proc.stdout[-2000:]}{proc.stderr[-4000:]}"
     with out.open() as fh:
         rows = list(csv.reader(fh))
     header = [h.strip('"') for h in rows[0]]

@@ -323,9 +323,10 @@ def test_a_second_ctrl_c_stops_at_once_and_still_blames_no_fmu(built, tmp_path):
 def test_a_second_signal_while_the_files_are_finished_waits_until_they_are(tmp_path, stage):
     """The race behind a temporary file left by a double Ctrl-C: the first SIGINT stops the
     run, the second lands while the recorder opens, writes or renames the file. It is held
-    until the recorder is done (quadfmu.interrupt.shielded), then raised: the file is there,
+    until the recorder is done (the guard quadfmu simulate gives it, quadfmu.interrupt.shielded),
+    then raised: the file is there,
     partial (nothing at all when the file was being opened), and no temporary file is left."""
-    from quadfmu.interrupt import Interrupted, stop_on_signals
+    from quadfmu.interrupt import Interrupted, shielded, stop_on_signals
 
     class Interrupting:
         """A CSV writer that receives both signals inside one of its calls."""
@@ -346,7 +347,7 @@ def test_a_second_signal_while_the_files_are_finished_waits_until_they_are(tmp_p
             return twice
 
     out = tmp_path / "r.csv"
-    recorder = Recorder([Interrupting(out)], chunk_rows=4)
+    recorder = Recorder([Interrupting(out)], chunk_rows=4, guard=shielded)  # as quadfmu simulate
     with pytest.raises(Interrupted), stop_on_signals():
         with recorder.recording(["time", "x"], {}):
             for k in range(10):
