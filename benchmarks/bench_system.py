@@ -510,9 +510,7 @@ def report(best: dict, load_before, load_after, args, fmusim: str | None) -> Non
         (wn, cn), (ws, cs) = new["FMPy master (Gauss-Seidel)"], new[SENSED]
         print(f"{SENSED} (new tree only): wall {ws:.3f} s ({SIM_TIME / ws:.1f}x), CPU {cs:.3f} s; "
               f"sensed / stand through the master: wall {ws / wn:.2f}, CPU {cs / cn:.2f}")
-    targets = (("FMPy master (Gauss-Seidel)", 30.0), ("quadfmu simulate, CSV, in process", 25.0),
-               ("direct engine", 80.0), (SENSED, 15.0))
-    for k, target in targets:
+    for k, target in TARGETS.items():
         if k not in old:
             if k in new:
                 x = SIM_TIME / new[k][0]
@@ -522,6 +520,41 @@ def report(best: dict, load_before, load_after, args, fmusim: str | None) -> Non
         x = SIM_TIME / new[k][0]
         print(f"target: {k} >= {target:g}x real time: {x:.1f}x "
               f"({'met' if x >= target else 'NOT met'} at this load; old {SIM_TIME / old[k][0]:.1f}x)")
+    print()
+    for k, (limit, text) in scaled_targets(old, new).items():
+        got = new[k][0] / old[_SCALED_BY.get(k, k)][0]
+        print(f"target at this machine's speed: {k}: {text}: {got:.3f} "
+              f"({'met' if got <= limit else 'NOT met'})")
+
+
+TARGETS = {"FMPy master (Gauss-Seidel)": 30.0, "quadfmu simulate, CSV, in process": 25.0,
+           "direct engine": 80.0, SENSED: 15.0}
+"""The real-time factors the issues ask for (issue 22; the sensed stand: issue 18)."""
+ISSUE_BASELINE = {"FMPy master (Gauss-Seidel)": 20.4, "quadfmu simulate, CSV, in process": 17.9,
+                  "direct engine": 59.9, SENSED: 20.4}
+"""The old code's real-time factors on this machine when the targets were set (issue 22's
+text; ``quadfmu simulate``: the lowest of its 17.9-22.4x, the strictest reading; the sensed
+stand's 15x was set against the stand's master at 20.4x)."""
+_SCALED_BY = {SENSED: "FMPy master (Gauss-Seidel)"}
+"""What a target is scaled by, when not its own old figure: the sensed stand (new only) by the
+stand's master of the old code."""
+
+
+def scaled_targets(old: dict, new: dict) -> dict[str, tuple[float, str]]:
+    """Each target as a ratio of wall times measured in this run: the machine's speed changes
+    from day to day (the same old code ran the direct engine at 59.9x when issue 22 was written,
+    and at less than half that on other days), so "30x where the old code ran 20.4x" is read as
+    new time <= old time x 20.4 / 30. {run: (the largest new/old wall ratio that meets it, how
+    it reads)}."""
+    out = {}
+    for k, target in TARGETS.items():
+        base = _SCALED_BY.get(k, k)
+        if k in new and base in old:
+            limit = ISSUE_BASELINE[k] / target
+            of = "the old stand master's" if base != k else "the old code's"
+            out[k] = (limit, f"{target:g}x where the old code ran {ISSUE_BASELINE[k]:g}x: new wall <= "
+                             f"{limit:.3f} x {of}")
+    return out
 
 
 def markdown(best: dict, load, args) -> None:
@@ -542,11 +575,17 @@ def markdown(best: dict, load, args) -> None:
     def ratio(value: float, name: str, digits: int = 2) -> str:
         return cell(name, value, f"{value:.{digits}f}", "ratio")
 
-    rows = [("direct engine, real-time factor", "direct engine", "≥ 80x", "direct"),
-            ("FMPy master, Gauss-Seidel, in process", "FMPy master (Gauss-Seidel)", "≥ 30x", "master"),
+    def target(k: str) -> str:  # the issue's factor, and the ratio that meets it at this machine's speed
+        if k not in TARGETS:
+            return ""
+        return f"≥ {TARGETS[k]:g}x (new/old wall ≤ {ISSUE_BASELINE[k] / TARGETS[k]:.3f})"
+
+    rows = [("direct engine, real-time factor", "direct engine", target("direct engine"), "direct"),
+            ("FMPy master, Gauss-Seidel, in process", "FMPy master (Gauss-Seidel)",
+             target("FMPy master (Gauss-Seidel)"), "master"),
             ("FMPy master, Jacobi", "FMPy master (Jacobi)", "", "master_jacobi"),
-            ("`quadfmu simulate`, CSV written, in process", "quadfmu simulate, CSV, in process", "≥ 25x",
-             "simulate"),
+            ("`quadfmu simulate`, CSV written, in process", "quadfmu simulate, CSV, in process",
+             target("quadfmu simulate, CSV, in process"), "simulate"),
             ("`quadfmu simulate`, whole process", "quadfmu simulate, whole process", "", "simulate_process"),
             ("container through `fmpy simulate_fmu`", "container, fmpy simulate_fmu", "", "container"),
             ("`fmpy.ssp.simulate_ssp`", "fmpy.ssp.simulate_ssp", "", "simulate_ssp"),
@@ -559,10 +598,12 @@ def markdown(best: dict, load, args) -> None:
             print(f"| {label} | {x(old, k, name + '.old')} | {x(new, k, name + '.new')} | "
                   f"{ratio(new[k][0] / old[k][0], name + '.wall_ratio')} | "
                   f"{ratio(new[k][1] / old[k][1], name + '.cpu_ratio')} | {target} |")
+    m, d, ssp = "FMPy master (Gauss-Seidel)", "direct engine", "fmpy.ssp.simulate_ssp"
     if SENSED in new and SENSED not in old:
         sensed = x(new, SENSED, "sensed.new")
-        print(f"| FMPy master, the sensed stand (issue 18) | — | {sensed} | | | ≥ 15x |")
-    m, d, ssp = "FMPy master (Gauss-Seidel)", "direct engine", "fmpy.ssp.simulate_ssp"
+        over = ratio(new[SENSED][0] / old[m][0], "sensed.over_old_master")
+        print(f"| FMPy master, the sensed stand (issue 18; new/old: over the old stand's master) | — | "
+              f"{sensed} | {over} | | {target(SENSED)} |")
     over_old = ratio(old[m][0] / old[d][0], "master_over_direct.old")
     over_new = ratio(new[m][0] / new[d][0], "master_over_direct.new")
     print(f"| master / direct engine, wall | {over_old} | {over_new} | | | ≤ 3 |")

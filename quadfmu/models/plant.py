@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 
 from quadfmu.models.actuators import EXTRA_STATE_NAMES, active, initial_extra
+from quadfmu.models.actuators import constants as motor_constants
 from quadfmu.models.actuators import step as motors_step
 from quadfmu.models.errors import InputError, SimulationError
 from quadfmu.models.params import PlantParams
@@ -112,6 +113,7 @@ class Quadrotor:
         self._constants = _rk4_constants(p)
         # motors, faults, body-rate drag: None (the default) keeps the plain RK4 below
         self._extra = initial_extra(p) if active(p) else None
+        self._motor_constants = motor_constants(p) if self._extra is not None else None
 
     def get_state(self) -> tuple[float, ...]:
         """The complete integrator state (see :data:`STATE_NAMES`; with motors or faults on,
@@ -201,7 +203,7 @@ class Quadrotor:
         n, dt = plan
         if self._extra is not None:
             self._state, self._extra = motors_step(self.params, self._state, self._extra,
-                                                   inputs, n, dt, h)
+                                                   inputs, n, dt, h, self._motor_constants)
             return
         self._state = _rk4(self.params, self._state, inputs, n, dt, self._constants)
 
