@@ -26,7 +26,10 @@ best CPU time of each are kept, so a passing load hits both trees alike. The mac
   old-new-new-old, the better of each).
 
 It prints the figures, new/old ratios and the issue's targets (master >= 30x real time in
-process, ``quadfmu simulate`` >= 25x, direct engine >= 80x).
+process, ``quadfmu simulate`` >= 25x, direct engine >= 80x; issue 18: the sensed stand >= 15x),
+both as real-time factors and at this machine's speed: each factor was set when the old code
+ran at a given speed here (:data:`ISSUE_BASELINE`), and is read as the ratio of wall times,
+measured in this run, that it asks for (:func:`scaled_targets`).
 """
 
 from __future__ import annotations
@@ -626,6 +629,18 @@ def markdown(best: dict, load, args) -> None:
         r = ratio(bn[k] / bo[k], slug + ".ratio") if bo[k] > 0 else ""
         print(f"| master per step, {k} (CPU µs) | {cell(slug + '.old', bo[k], f'{bo[k]:.1f}', 'µs')} | "
               f"{cell(slug + '.new', bn[k], f'{bn[k]:.1f}', 'µs')} | {r} | | |")
+    slugs = {"direct engine": "direct", "FMPy master (Gauss-Seidel)": "master",
+             "quadfmu simulate, CSV, in process": "simulate", SENSED: "sensed"}
+    print("\n| target | set where the old code ran | new/old wall, at most | measured | |")
+    print("|---|---|---|---|---|")
+    for k, (limit, _) in scaled_targets(old, new).items():
+        got = new[k][0] / old[_SCALED_BY.get(k, k)][0]
+        slug = slugs[k]
+        met = got <= limit
+        verdict = cell(f"scaled.{slug}.verdict", 1.0 if met else 0.0, "met" if met else "not met", "")
+        base = "the old stand master" if k in _SCALED_BY else "the old code"
+        print(f"| {k} ≥ {TARGETS[k]:g}x | {ISSUE_BASELINE[k]:g}x ({base}) | {limit:.3f} | "
+              f"{ratio(got, f'scaled.{slug}.ratio', 3)} | {verdict} |")
     if args.record:
         figures["system.load"] = (round(load[0], 2), _load(load), "load average (1, 5, 15 min)")
         sys.path.insert(0, str(Path(__file__).resolve().parent))
