@@ -578,17 +578,17 @@ def markdown(best: dict, load, args) -> None:
     def ratio(value: float, name: str, digits: int = 2) -> str:
         return cell(name, value, f"{value:.{digits}f}", "ratio")
 
-    def target(k: str) -> str:  # the issue's factor, and the ratio that meets it at this machine's speed
+    def target_text(k: str) -> str:  # the issue's factor, and the ratio that meets it at this machine's speed
         if k not in TARGETS:
             return ""
         return f"≥ {TARGETS[k]:g}x (new/old wall ≤ {ISSUE_BASELINE[k] / TARGETS[k]:.3f})"
 
-    rows = [("direct engine, real-time factor", "direct engine", target("direct engine"), "direct"),
+    rows = [("direct engine, real-time factor", "direct engine", target_text("direct engine"), "direct"),
             ("FMPy master, Gauss-Seidel, in process", "FMPy master (Gauss-Seidel)",
-             target("FMPy master (Gauss-Seidel)"), "master"),
+             target_text("FMPy master (Gauss-Seidel)"), "master"),
             ("FMPy master, Jacobi", "FMPy master (Jacobi)", "", "master_jacobi"),
             ("`quadfmu simulate`, CSV written, in process", "quadfmu simulate, CSV, in process",
-             target("quadfmu simulate, CSV, in process"), "simulate"),
+             target_text("quadfmu simulate, CSV, in process"), "simulate"),
             ("`quadfmu simulate`, whole process", "quadfmu simulate, whole process", "", "simulate_process"),
             ("container through `fmpy simulate_fmu`", "container, fmpy simulate_fmu", "", "container"),
             ("`fmpy.ssp.simulate_ssp`", "fmpy.ssp.simulate_ssp", "", "simulate_ssp"),
@@ -606,7 +606,7 @@ def markdown(best: dict, load, args) -> None:
         sensed = x(new, SENSED, "sensed.new")
         over = ratio(new[SENSED][0] / old[m][0], "sensed.over_old_master")
         print(f"| FMPy master, the sensed stand (issue 18; new/old: over the old stand's master) | — | "
-              f"{sensed} | {over} | | {target(SENSED)} |")
+              f"{sensed} | {over} | | {target_text(SENSED)} |")
     over_old = ratio(old[m][0] / old[d][0], "master_over_direct.old")
     over_new = ratio(new[m][0] / new[d][0], "master_over_direct.new")
     print(f"| master / direct engine, wall | {over_old} | {over_new} | | | ≤ 3 |")

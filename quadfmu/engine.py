@@ -117,6 +117,7 @@ def simulate_direct(scenario: Scenario | None = None, stop_time: float = STOP_TI
     k = 0
     with stop_on_signals(), recorder.recording(columns, meta) as rec:
         record_row = rec.record
+        record_parts = rec.record_parts
         y_plant = plant.outputs()
         y_ctrl = controller.compute(t, *y_plant[:6])
         y_wind = wind.output(t)
@@ -138,13 +139,15 @@ def simulate_direct(scenario: Scenario | None = None, stop_time: float = STOP_TI
                 if jacobi:
                     plant_step(step, held)
                 else:
-                    plant_step(step, (y_ctrl[0], y_ctrl[1], y_ctrl[2], y_ctrl[3]) + y_wind)
+                    plant_step(step, y_ctrl[:4] + y_wind)
                 y_plant = plant_outputs()
                 if (k + 1) % record_every == 0:
                     stage = "recording"
-                    values = y_plant + y_ctrl + y_wind
-                    record_row(start_time + (k + 1) * step,
-                               values if pick is None else [values[i] for i in pick])
+                    if pick is None:
+                        record_parts(start_time + (k + 1) * step, y_plant, y_ctrl, y_wind)
+                    else:
+                        values = y_plant + y_ctrl + y_wind
+                        record_row(start_time + (k + 1) * step, [values[i] for i in pick])
                 if progress is not None and k % 1000 == 0:
                     progress(k, n)
         except ResultsWriteError:

@@ -51,7 +51,7 @@ OUTPUT_NAMES = (
 
 AXES = ("phi", "theta", "psi")
 
-_sqrt = math.sqrt
+_sqrt, _isfinite = math.sqrt, math.isfinite
 
 
 def lyapunov_2x2(kp: float, kd: float, t_e: float, t_edot: float) -> tuple[float, float, float]:
@@ -150,6 +150,8 @@ class RobustIDC:
         self._cubics = tuple((c.t0, c.t1, c.start, c.end, c.t1 - c.t0, c.end - c.start,
                               (c.t1 - c.t0) * (c.t1 - c.t0)) for c in self.references)
         self._mixer = (p.b, p.k, p.d * p.b, p.Omega_min * p.Omega_min, p.Omega_max * p.Omega_max)
+        self._switches = (p.external_references, p.tilt_compensation, p.robust_mode, p.rho, p.epsilon,
+                          p.exact_compensation, p.Ix, p.Iy, p.Iz)
 
     def sliding_coefficients(self) -> dict[str, float]:
         """a_phi, a_theta, a_psi, b_phi, b_theta, b_psi of eq. (37)."""
@@ -164,10 +166,9 @@ class RobustIDC:
         ``commands`` are the inputs of :data:`COMMAND_NAMES`. They are used, and must all be
         given, only with ``external_references``: then they replace the internal cubics and
         the thrust m g. A non-finite input that is used raises :class:`InputError` naming it."""
-        p = self.params
-        external = p.external_references
-        if not math.isfinite(phi + theta + psi + phi_dot + theta_dot + psi_dot
-                             + (sum(commands) if external else 0.0)):
+        external, tilt, mode, rho, epsilon, exact, ix, iy, iz = self._switches
+        if not _isfinite(phi + theta + psi + phi_dot + theta_dot + psi_dot
+                         + (sum(commands) if external else 0.0)):
             for name, value in zip(INPUT_NAMES, (phi, theta, psi, phi_dot, theta_dot, psi_dot)
                                    + commands):  # slow path: name the input at fault
                 if not math.isfinite(value):
@@ -210,7 +211,7 @@ class RobustIDC:
                 drz = 6.0 * delta * s * (1.0 - s) / span
                 ddrz = 6.0 * delta * (1.0 - 2.0 * s) / span2
             thrust = self.hover_thrust
-            if p.tilt_compensation:
+            if tilt:
                 thrust /= max(math.cos(phi) * math.cos(theta), 0.5)
         ax, bx, kdx, kpx, ay, by, kdy, kpy, az, bz, kdz, kpz = self._gains
         ex, ey, ez = rx - phi, ry - theta, rz - psi
@@ -219,19 +220,18 @@ class RobustIDC:
         zy = ay * ey + by * dey
         zz = az * ez + bz * dez
         znorm = _sqrt(zx * zx + zy * zy + zz * zz)
-        mode = p.robust_mode
         if mode == 0 or znorm == 0.0:
             ux = uy = uz = 0.0
         else:
-            scale = p.rho / (p.epsilon if (mode == 2 and znorm < p.epsilon) else znorm)
+            scale = rho / (epsilon if (mode == 2 and znorm < epsilon) else znorm)
             ux, uy, uz = scale * zx, scale * zy, scale * zz
         vx = ddrx + kdx * dex + kpx * ex + ux
         vy = ddry + kdy * dey + kpy * ey + uy
         vz = ddrz + kdz * dez + kpz * ez + uz
-        if p.exact_compensation:
+        if exact:
             tau_x, tau_y, tau_z = self._exact(phi, theta, phi_dot, theta_dot, psi_dot, vx, vy, vz)
         else:
-            tau_x, tau_y, tau_z = p.Ix * vx, p.Iy * vy, p.Iz * vz
+            tau_x, tau_y, tau_z = ix * vx, iy * vy, iz * vz
         # mix(), written out (the same operations)
         b, k, db, lo, hi = self._mixer
         total = thrust / b

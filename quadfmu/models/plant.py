@@ -51,7 +51,7 @@ STATE_NAMES = ("x", "y", "z", "vx", "vy", "vz", "qw", "qx", "qy", "qz", "p", "q"
 COS_THETA_FLOOR = 1e-9
 """Smallest |cos(theta)| used to form Euler rates (see the module docstring)."""
 
-_sqrt = math.sqrt
+_sqrt, _isfinite = math.sqrt, math.isfinite
 _atan2, _asin, _sin, _cos = math.atan2, math.asin, math.sin, math.cos
 _INF = math.inf
 
@@ -135,18 +135,21 @@ class Quadrotor:
     def outputs(self) -> tuple[float, ...]:
         """The outputs of :data:`OUTPUT_NAMES` at the current state."""
         x, y, z, vx, vy, vz, qw, qx, qy, qz, p, q, r = self._state
-        # quaternion_to_euler and euler_rates written out (the same operations, in order)
-        r31 = 2 * (qx * qz - qw * qy)
-        r32 = 2 * (qy * qz + qw * qx)
-        r33 = 1 - 2 * (qx * qx + qy * qy)
-        r21 = 2 * (qx * qy + qw * qz)
-        r11 = 1 - 2 * (qy * qy + qz * qz)
+        # quaternion_to_euler and euler_rates written out (the same operations, in order; the
+        # float constants give the same values as the ints there, on the interpreter's float
+        # path, and the clamp is max(-1.0, min(1.0, r31)) without the two calls)
+        r31 = 2.0 * (qx * qz - qw * qy)
+        r32 = 2.0 * (qy * qz + qw * qx)
+        r33 = 1.0 - 2.0 * (qx * qx + qy * qy)
+        r21 = 2.0 * (qx * qy + qw * qz)
+        r11 = 1.0 - 2.0 * (qy * qy + qz * qz)
         phi = _atan2(r32, r33)
-        theta = -_asin(max(-1.0, min(1.0, r31)))
+        clamped = r31 if r31 < 1.0 else 1.0
+        theta = -_asin(clamped if clamped > -1.0 else -1.0)
         psi = _atan2(r21, r11)
         sf, cf = _sin(phi), _cos(phi)
         ct = _cos(theta)
-        if abs(ct) < COS_THETA_FLOOR:
+        if -COS_THETA_FLOOR < ct < COS_THETA_FLOOR:  # abs(ct) < COS_THETA_FLOOR
             ct = math.copysign(COS_THETA_FLOOR, ct)
         st = _sin(theta)
         w = sf * q + cf * r
@@ -189,7 +192,8 @@ class Quadrotor:
 
         ``inputs`` follow :data:`INPUT_NAMES`. A non-finite input, or a negative rotor speed,
         raises :class:`InputError` naming it, before the state changes."""
-        if not math.isfinite(sum(inputs)) or min(inputs[0], inputs[1], inputs[2], inputs[3]) < 0.0:
+        if (not _isfinite(sum(inputs)) or inputs[0] < 0.0 or inputs[1] < 0.0 or inputs[2] < 0.0
+                or inputs[3] < 0.0):
             for i, value in enumerate(inputs):  # slow path: name the input at fault
                 if not math.isfinite(value) or (i < 4 and value < 0.0):
                     kind = "finite" if not math.isfinite(value) else ">= 0"
@@ -229,7 +233,7 @@ def _rk4(pr: PlantParams, state: list[float], inputs: tuple[float, ...] | list[f
     s1, s2, s3, s4 = o1 * o1, o2 * o2, o3 * o3, o4 * o4
     (m, b, jp, db, kk, ix, iy, iz, kyz, kxz, kyx, kmx, kmy, kmz, drag, free, kdx, kdy, kdz, g,
      floor2) = constants if constants is not None else _rk4_constants(pr)
-    thrust_m = b * (s1 + s2 + s3 + s4) / m
+    thrust_m = b * (s1 + s2 + s3 + s4) / m if free else 0.0  # on the stand, not used
     jw = jp * (o1 - o2 + o3 - o4)
     # constant parts of the body torques (rotors, eq. 16, and wind, eq. 18)
     c_x = db * (s2 - s4) + twx

@@ -158,7 +158,7 @@ class Recorder:
         self._cap = self._row_bytes * self.chunk_rows
         self._buf = bytearray(self._cap)
         self._off = 0
-        self._pack = struct.Struct(f"={n}d").pack_into
+        self._pack = struct.Struct(f"@{n}d").pack_into  # native: as "=", and the faster packer
         self._state = "recording"
         opened: list[Writer] = []
         try:
@@ -181,6 +181,14 @@ class Recorder:
     def record(self, t: float, values: Sequence[float]) -> None:
         """One communication point: its time and the other columns' values, in order."""
         self._pack(self._buf, self._off, t, *values)
+        self._off += self._row_bytes
+        if self._off == self._cap:
+            self._flush()
+
+    def record_parts(self, t: float, a: Sequence[float], b: Sequence[float], c: Sequence[float]) -> None:
+        """:meth:`record` of the values of ``a``, ``b`` and ``c`` in order, without joining
+        them first (the direct engine's plant, controller and wind outputs)."""
+        self._pack(self._buf, self._off, t, *a, *b, *c)
         self._off += self._row_bytes
         if self._off == self._cap:
             self._flush()
