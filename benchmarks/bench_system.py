@@ -447,7 +447,7 @@ def main() -> None:
                 best[label]["peak memory of quadfmu simulate, MB"] = max(
                     peak, best[label].get("peak memory of quadfmu simulate, MB", 0.0))
         if exe:
-            for k in range(2):
+            for k in range(max(2, args.repeat)):
                 for label in (("old", "new") if k % 2 == 0 else ("new", "old")):
                     _keep(best[label], {"fmusim, stand container":
                                         _fmusim_wall(exe, built[label]["container"], work)})
