@@ -85,11 +85,10 @@ def main() -> None:
         raise SystemExit("valgrind is not installed (Debian: apt-get install valgrind)")
     work = Path(tempfile.mkdtemp(prefix="quadfmu_instr_"))
     try:
-        old = work / "old"
-        old.mkdir()
-        archive = subprocess.run(["git", "-C", str(ROOT), "archive", args.base], check=True,
-                                 capture_output=True).stdout
-        subprocess.run(["tar", "-x", "-C", str(old)], input=archive, check=True)
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from bench_system import unpack
+
+        old = unpack(args.base, work / "old")
         rows = {
             "direct": ("the direct engine, stand", per_step(old, _DIRECT, "default"),
                        per_step(ROOT, _DIRECT, "default")),

@@ -54,6 +54,15 @@ N_STEPS = 10_000
 FMUSIM_CANDIDATES = ("/work/tools/fmusim/bin/fmusim", "/work/tools/fmusim/fmusim")
 
 
+def unpack(commit: str, folder: Path) -> Path:
+    """The tree of ``commit`` (``git archive``) unpacked into the new folder ``folder``."""
+    folder.mkdir()
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", commit], check=True,
+                             capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(folder)], input=archive, check=True)
+    return folder
+
+
 # ---------------------------------------------------------------------------- the child
 def _timed(fn) -> tuple[float, float]:
     """(wall, CPU) seconds of fn()."""
@@ -400,11 +409,7 @@ def main() -> None:
     work = Path(tempfile.mkdtemp(prefix="quadfmu_bench_"))
     exe = _fmusim()
     try:
-        old = work / "old"
-        old.mkdir()
-        archive = subprocess.run(["git", "-C", str(ROOT), "archive", args.base], check=True,
-                                 capture_output=True).stdout
-        subprocess.run(["tar", "-x", "-C", str(old)], input=archive, check=True)
+        old = unpack(args.base, work / "old")
         trees = {"old": old, "new": ROOT}
         built, best = {}, {}
         for label, tree in trees.items():
