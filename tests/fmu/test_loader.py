@@ -179,3 +179,32 @@ def test_a_python_without_a_shared_libpython_builds_fmus_without_a_bundle(monkey
     bundle = standalone.build_bundle([], [])
     assert not bundle.files and bundle.note.startswith("note: ") and "no shared libpython" in bundle.note
     assert b"libpython=\n" in standalone.runtime_config(record, None)
+
+
+def _invalid_accesses(stderr: str) -> list[str]:
+    """memcheck's "Invalid ..." reports, each with its stack, but those of the dynamic loader's
+    own string search (strncmp in ld.so reads a word past a string's end: a known false report)."""
+    blocks = re.split(r"\n==\d+== \n", stderr)
+    return [b for b in blocks if re.search(r"== Invalid (read|write|free)", b) and "dl-load.c" not in b]
+
+
+@pytest.mark.slow  # two runs under valgrind, half a minute each
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="no valgrind")
+@pytest.mark.parametrize("fmi", ["2.0", "3.0"])
+def test_a_python_host_exits_without_touching_freed_memory(built3, fmi, tmp_path):
+    """PythonFMU 0.7.0 and pythonfmu3 0.3.4 reset their PyState a second time at exit, after
+    their static destructor freed it: glibc then aborts at random ("corrupted double-linked
+    list", the host exits 134). The loader releases it first (qfmu_finalize_at_exit). Under
+    memcheck, ``fmpy simulate`` then shows no invalid access in PythonFMU's binary or the
+    loader, and exits 0."""
+    fmu = built3.fmus["plant"] if fmi == "2.0" else built3.fmus3["plant"]
+    fmpy = str(Path(sys.executable).parent / "fmpy")
+    env = {**os.environ, "PYTHONMALLOC": "malloc", "TMPDIR": str(tmp_path)}
+    argv = [sys.executable, fmpy, "simulate", str(fmu), "--stop-time", "0.01", "--output-file",
+            str(tmp_path / "out.csv")]
+    proc = subprocess.run(["valgrind", "--tool=memcheck", "--num-callers=40", *argv], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    bad = _invalid_accesses(proc.stderr)
+    assert not bad, "\n\n".join(bad)[:6000]
+    assert (tmp_path / "out.csv").is_file()

@@ -192,6 +192,7 @@ static void load(void)
 #undef QFMU_BIND
     R.fmi2FreeInstance = (void (*)(fmi2Component))qfmu_lib_symbol(h, "fmi2FreeInstance");
     R.finalizePythonInterpreter = (void (*)(void))qfmu_lib_symbol(h, "finalizePythonInterpreter");
+    qfmu_finalize_at_exit(R.finalizePythonInterpreter); /* before its static destructor (qfmu_platform.c) */
     fmi2Instantiate_t inst = (fmi2Instantiate_t)qfmu_lib_symbol(h, "fmi2Instantiate");
     if (!inst || !R.fmi2FreeInstance) {
         fail("%s %s does not export fmi2Instantiate/fmi2FreeInstance", QFMU_REAL_WHAT, QFMU_REAL_BINARY);

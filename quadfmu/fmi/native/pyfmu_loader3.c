@@ -217,6 +217,7 @@ static void load(void)
     R.fmi3EnterInitializationMode = (fmi3EnterInitializationModeTYPE*)qfmu_lib_symbol(h, "fmi3EnterInitializationMode");
     R.fmi3DoStep = (fmi3DoStepTYPE*)qfmu_lib_symbol(h, "fmi3DoStep");
     R.finalizePythonInterpreter = (void (*)(void))qfmu_lib_symbol(h, "finalizePythonInterpreter");
+    qfmu_finalize_at_exit(R.finalizePythonInterpreter); /* before its static destructor (qfmu_platform.c) */
     fmi3InstantiateCoSimulationTYPE* inst = (fmi3InstantiateCoSimulationTYPE*)qfmu_lib_symbol(h, "fmi3InstantiateCoSimulation");
     if (!inst || !R.fmi3FreeInstance || !R.fmi3EnterInitializationMode || !R.fmi3DoStep || !R.fmi3SetFloat64) {
         fail("%s %s does not export fmi3InstantiateCoSimulation, fmi3FreeInstance, "

@@ -193,3 +193,28 @@ static pthread_mutex_t qfmu_reg_mutex = PTHREAD_MUTEX_INITIALIZER;
 void qfmu_registry_lock(void) { pthread_mutex_lock(&qfmu_reg_mutex); }
 void qfmu_registry_unlock(void) { pthread_mutex_unlock(&qfmu_reg_mutex); }
 #endif
+
+/* ---- at exit: PythonFMU's PyState released before its static destructor ------------------ */
+/* PythonFMU 0.7.0 (and pythonfmu3 0.3.4) keep their PyState in a namespace-scope shared_ptr
+ * and reset it again from a destructor function (onLibraryUnload).  At exit the C++ static
+ * destructors run first (__cxa_atexit), then the libraries' destructor functions (_dl_fini): the
+ * second reset releases the shared_ptr's control block again, in freed memory (valgrind: an
+ * invalid read in finalizePythonInterpreter), and glibc aborts in a later free ("corrupted
+ * double-linked list").  A handler registered with atexit after that library was loaded runs
+ * before its static destructors (in reverse order of registration), so the state is released
+ * once, while everything is alive, and both later resets find it empty.  The release calls no
+ * Python (the PyState's thread owns Python only when it started it, which never happens
+ * behind this loader: Python is running before PythonFMU's first call). */
+static void (*exit_finalize)(void);
+
+static void finalize_at_exit(void)
+{
+    if (exit_finalize) exit_finalize();
+}
+
+void qfmu_finalize_at_exit(void (*finalize)(void))
+{
+    if (!finalize || exit_finalize) return;
+    exit_finalize = finalize;
+    atexit(finalize_at_exit);
+}

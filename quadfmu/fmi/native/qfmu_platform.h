@@ -74,6 +74,10 @@ const char* qfmu_getenv(const char* name);
 int qfmu_setenv(const char* name, const char* value);
 int qfmu_unsetenv(const char* name);
 
+/* Call finalize (PythonFMU's finalizePythonInterpreter) at exit, before the C++ static
+ * destructors of the library it comes from: see qfmu_platform.c.  Once per loader. */
+void qfmu_finalize_at_exit(void (*finalize)(void));
+
 /* One process-wide lock for the loader's one-time work. */
 void qfmu_lock(void);
 void qfmu_unlock(void);
