@@ -27,7 +27,8 @@ def fmpy_simulate(fmu: Path, out: Path, *extra: str) -> dict[str, np.ndarray]:
     """``fmpy simulate`` in a fresh interpreter, so the FMU imports its bundled quadfmu."""
     proc = subprocess.run([FMPY, "simulate", str(fmu), "--output-file", str(out), *extra],
                           capture_output=True, text=True, cwd=out.parent)
-    assert proc.returncode == 0, f"fmpy simulate exited {proc.returncode}:\n{proc.stdout[-2000:]}{proc.stderr[-4000:]}"
+    assert proc.returncode == 0, (f"fmpy simulate exited {proc.returncode}:\n"
+                                  f"{proc.stdout[-2000:]}{proc.stderr[-4000:]}")
     with out.open() as fh:
         rows = list(csv.reader(fh))
     header = [h.strip('"') for h in rows[0]]

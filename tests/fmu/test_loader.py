@@ -188,16 +188,18 @@ def _invalid_accesses(stderr: str) -> list[str]:
     return [b for b in blocks if re.search(r"== Invalid (read|write|free)", b) and "dl-load.c" not in b]
 
 
-@pytest.mark.slow  # two runs under valgrind, half a minute each
+@pytest.mark.slow  # three runs under valgrind, half a minute each
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="no valgrind")
-@pytest.mark.parametrize("fmi", ["2.0", "3.0"])
-def test_a_python_host_exits_without_touching_freed_memory(built3, fmi, tmp_path):
+@pytest.mark.parametrize("what", ["FMI 2.0", "FMI 3.0", "container"])
+def test_a_python_host_exits_without_touching_freed_memory(built3, what, tmp_path):
     """PythonFMU 0.7.0 and pythonfmu3 0.3.4 reset their PyState a second time at exit, after
     their static destructor freed it: glibc then aborts at random ("corrupted double-linked
-    list", the host exits 134). The loader releases it first (qfmu_finalize_at_exit). Under
-    memcheck, ``fmpy simulate`` then shows no invalid access in PythonFMU's binary or the
-    loader, and exits 0."""
-    fmu = built3.fmus["plant"] if fmi == "2.0" else built3.fmus3["plant"]
+    list", the host exits 134; most often with a container, whose inner FMUs each do it). The
+    loader releases it first (qfmu_finalize_at_exit). Under memcheck, ``fmpy simulate`` of the
+    plant, the FMI 3.0 plant and the flight's container then shows no invalid access in
+    PythonFMU's binary, FMPy's runtime or the loader, and exits 0."""
+    fmu = {"FMI 2.0": built3.fmus["plant"], "FMI 3.0": built3.fmus3["plant"],
+           "container": built3.systems["flight"][1]}[what]
     fmpy = str(Path(sys.executable).parent / "fmpy")
     env = {**os.environ, "PYTHONMALLOC": "malloc", "TMPDIR": str(tmp_path)}
     argv = [sys.executable, fmpy, "simulate", str(fmu), "--stop-time", "0.01", "--output-file",
