@@ -44,7 +44,8 @@ SOURCES = (SOURCE, NATIVE / "pystart.c", NATIVE / "qfmu_platform.c", NATIVE / "p
 """What the loader is compiled from: the front end, finding and starting Python (FMI-free),
 the operating-system calls, and the direct calls into the Python slave (FMI-free; with their
 headers ``pystart.h``, ``qfmu_platform.h`` and ``pyslave.h``)."""
-HEADERS = (NATIVE / "pystart.h", NATIVE / "qfmu_platform.h", NATIVE / "instances.h", NATIVE / "pyslave.h")
+HEADERS = (NATIVE / "pystart.h", NATIVE / "qfmu_platform.h", NATIVE / "instances.h", NATIVE / "registry.h",
+           NATIVE / "pyslave.h")
 REAL_BINARY = "libpythonfmu-export.so"
 """Where PythonFMU's own binary goes (its SONAME), beside the loader."""
 

@@ -58,6 +58,7 @@
 #include "pyslave.h"
 #include "pystart.h"
 #include "qfmu_platform.h"
+#include "registry.h" /* the live instances and their states: every call is checked first */
 
 #ifdef QFMU_CONTAINER
 /* The container variant: in front of FMPy's container runtime (its FMI 3.0 functions), which
@@ -85,6 +86,7 @@
 #define QFMU_START_TIME_VR 0x7FFFFFF0u /* below 2^31: pythonfmu3 passes value references to Python as C ints */
 
 #define EXPORT QFMU_EXPORT
+#define QFMU_ARRAY(a, n) ((n) == 0 || (a) != NULL) /* an array the call reads or writes n values of */
 
 /* ---- the forwarded functions: X(return type, name, parameters, arguments, value if not loaded) */
 #define QFMU_PLAIN3(X) \
@@ -119,12 +121,6 @@
     X(fmi3Status, fmi3SetClock, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Clock values[]), (instance, valueReferences, nValueReferences, values), fmi3Error) \
     X(fmi3Status, fmi3GetNumberOfVariableDependencies, (fmi3Instance instance, fmi3ValueReference valueReference, size_t* nDependencies), (instance, valueReference, nDependencies), fmi3Error) \
     X(fmi3Status, fmi3GetVariableDependencies, (fmi3Instance instance, fmi3ValueReference dependent, size_t elementIndicesOfDependent[], fmi3ValueReference independents[], size_t elementIndicesOfIndependents[], fmi3DependencyKind dependencyKinds[], size_t nDependencies), (instance, dependent, elementIndicesOfDependent, independents, elementIndicesOfIndependents, dependencyKinds, nDependencies), fmi3Error) \
-    X(fmi3Status, fmi3GetFMUState, (fmi3Instance instance, fmi3FMUState* FMUState), (instance, FMUState), fmi3Error) \
-    X(fmi3Status, fmi3SetFMUState, (fmi3Instance instance, fmi3FMUState FMUState), (instance, FMUState), fmi3Error) \
-    X(fmi3Status, fmi3FreeFMUState, (fmi3Instance instance, fmi3FMUState* FMUState), (instance, FMUState), fmi3Error) \
-    X(fmi3Status, fmi3SerializedFMUStateSize, (fmi3Instance instance, fmi3FMUState FMUState, size_t* size), (instance, FMUState, size), fmi3Error) \
-    X(fmi3Status, fmi3SerializeFMUState, (fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size), (instance, FMUState, serializedState, size), fmi3Error) \
-    X(fmi3Status, fmi3DeserializeFMUState, (fmi3Instance instance, const fmi3Byte serializedState[], size_t size, fmi3FMUState* FMUState), (instance, serializedState, size, FMUState), fmi3Error) \
     X(fmi3Status, fmi3GetDirectionalDerivative, (fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns, const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity), (instance, unknowns, nUnknowns, knowns, nKnowns, seed, nSeed, sensitivity, nSensitivity), fmi3Error) \
     X(fmi3Status, fmi3GetAdjointDerivative, (fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns, const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity), (instance, unknowns, nUnknowns, knowns, nKnowns, seed, nSeed, sensitivity, nSensitivity), fmi3Error) \
     X(fmi3Status, fmi3EnterConfigurationMode, (fmi3Instance instance), (instance), fmi3Error) \
@@ -152,8 +148,15 @@
     X(fmi3Status, fmi3EnterStepMode, (fmi3Instance instance), (instance), fmi3Error) \
     X(fmi3Status, fmi3GetOutputDerivatives, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Int32 orders[], fmi3Float64 values[], size_t nValues), (instance, valueReferences, nValueReferences, orders, values, nValues), fmi3Error) \
     X(fmi3Status, fmi3ActivateModelPartition, (fmi3Instance instance, fmi3ValueReference clockReference, fmi3Float64 activationTime), (instance, clockReference, activationTime), fmi3Error)
-/* written out below: served directly (pyslave.h) when the slave is ours, or followed */
+/* written out below: served directly (pyslave.h) when the slave is ours, or followed; the FMU
+ * states, checked against the registry */
 #define QFMU_SERVED3(X) \
+    X(fmi3Status, fmi3GetFMUState, (fmi3Instance instance, fmi3FMUState* FMUState), (instance, FMUState), fmi3Error) \
+    X(fmi3Status, fmi3SetFMUState, (fmi3Instance instance, fmi3FMUState FMUState), (instance, FMUState), fmi3Error) \
+    X(fmi3Status, fmi3FreeFMUState, (fmi3Instance instance, fmi3FMUState* FMUState), (instance, FMUState), fmi3Error) \
+    X(fmi3Status, fmi3SerializedFMUStateSize, (fmi3Instance instance, fmi3FMUState FMUState, size_t* size), (instance, FMUState, size), fmi3Error) \
+    X(fmi3Status, fmi3SerializeFMUState, (fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size), (instance, FMUState, serializedState, size), fmi3Error) \
+    X(fmi3Status, fmi3DeserializeFMUState, (fmi3Instance instance, const fmi3Byte serializedState[], size_t size, fmi3FMUState* FMUState), (instance, serializedState, size, FMUState), fmi3Error) \
     X(fmi3Status, fmi3SetDebugLogging, (fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories, const fmi3String categories[]), (instance, loggingOn, nCategories, categories), fmi3Error) \
     X(fmi3Status, fmi3Reset, (fmi3Instance instance), (instance), fmi3Error) \
     X(fmi3Status, fmi3GetFloat64, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Float64 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
@@ -379,6 +382,10 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation(
                                                    loggingOn, eventModeUsed, earlyReturnAllowed,
                                                    requiredIntermediateVariables, nRequiredIntermediateVariables,
                                                    instanceEnvironment, logMessage, intermediateUpdate);
+    if (c && !qfmu_reg_add(c, NULL)) {
+        R.fmi3FreeInstance(c);
+        return NULL;
+    }
 #ifndef QFMU_CONTAINER
     if (c) add_record(c, loggingOn, instanceEnvironment, logMessage);
 #endif
@@ -410,6 +417,7 @@ EXPORT fmi3Instance fmi3InstantiateScheduledExecution(
 
 EXPORT void fmi3FreeInstance(fmi3Instance instance)
 {
+    if (!qfmu_reg_remove(instance, NULL)) return; /* unknown, or freed already: nothing to do */
     remove_record(instance);
     if (instance && R.fmi3FreeInstance) R.fmi3FreeInstance(instance);
 }
@@ -437,7 +445,7 @@ EXPORT fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean
                                               fmi3Float64 tolerance, fmi3Float64 startTime,
                                               fmi3Boolean stopTimeDefined, fmi3Float64 stopTime)
 {
-    if (!R.fmi3EnterInitializationMode) return fmi3Error;
+    if (!QFMU_LIVE(instance) || !R.fmi3EnterInitializationMode) return fmi3Error;
 #ifdef QFMU_CONTAINER
     return R.fmi3EnterInitializationMode(instance, toleranceDefined, tolerance, startTime, stopTimeDefined,
                                          stopTime);
@@ -455,7 +463,7 @@ EXPORT fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunica
                              fmi3Boolean* eventHandlingNeeded, fmi3Boolean* terminateSimulation,
                              fmi3Boolean* earlyReturn, fmi3Float64* lastSuccessfulTime)
 {
-    if (!R.fmi3DoStep) return fmi3Error;
+    if (!QFMU_LIVE(instance) || !R.fmi3DoStep) return fmi3Error;
 #ifdef QFMU_CONTAINER
     return R.fmi3DoStep(instance, currentCommunicationPoint, communicationStepSize,
                         noSetFMUStatePriorToCurrentPoint, eventHandlingNeeded, terminateSimulation, earlyReturn,
@@ -481,7 +489,7 @@ EXPORT fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunica
 }
 
 #define QFMU_FORWARD(ret, name, params, args, err) \
-    EXPORT ret name params { return R.name ? qfmu_status(R.name args) : (err); }
+    EXPORT ret name params { return R.name && QFMU_LIVE(instance) ? qfmu_status(R.name args) : (err); }
 QFMU_PLAIN3(QFMU_FORWARD)
 #undef QFMU_FORWARD
 
@@ -489,8 +497,10 @@ QFMU_PLAIN3(QFMU_FORWARD)
 EXPORT fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                                  size_t nValueReferences, const fmi3Float64 values[], size_t nValues)
 {
+    if (!QFMU_LIVE(instance) || !QFMU_ARRAY(valueReferences, nValueReferences) || !QFMU_ARRAY(values, nValues))
+        return fmi3Error;
     qfmu_instance3* in = record_of(instance);
-    if (in && (nValueReferences == 0 || valueReferences) && (nValues == 0 || values))
+    if (in)
         return qfmu_status((fmi3Status)qfmu_slave_set_real(in->slave, valueReferences, nValueReferences, values,
                                                            nValues));
     return R.fmi3SetFloat64 ? qfmu_status(R.fmi3SetFloat64(instance, valueReferences, nValueReferences, values,
@@ -500,8 +510,10 @@ EXPORT fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference
 EXPORT fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                                  size_t nValueReferences, fmi3Float64 values[], size_t nValues)
 {
+    if (!QFMU_LIVE(instance) || !QFMU_ARRAY(valueReferences, nValueReferences) || !QFMU_ARRAY(values, nValues))
+        return fmi3Error;
     qfmu_instance3* in = record_of(instance);
-    if (in && (nValueReferences == 0 || valueReferences) && (nValues == 0 || values))
+    if (in)
         return qfmu_status((fmi3Status)qfmu_slave_get_real(in->slave, valueReferences, nValueReferences, values,
                                                            nValues));
     return R.fmi3GetFloat64 ? qfmu_status(R.fmi3GetFloat64(instance, valueReferences, nValueReferences, values,
@@ -511,7 +523,7 @@ EXPORT fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference
 /* pythonfmu3's reset makes a new Python slave: the direct calls follow it. */
 EXPORT fmi3Status fmi3Reset(fmi3Instance instance)
 {
-    if (!R.fmi3Reset) return fmi3Error;
+    if (!QFMU_LIVE(instance) || !R.fmi3Reset) return fmi3Error;
     fmi3Status r = R.fmi3Reset(instance);
     qfmu_instance3* in = record_of(instance);
     if (in && !qfmu_slave_retake(in->slave)) {
@@ -524,7 +536,9 @@ EXPORT fmi3Status fmi3Reset(fmi3Instance instance)
 EXPORT fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
                                       const fmi3String categories[])
 {
-    if (!R.fmi3SetDebugLogging) return fmi3Error;
+    if (!QFMU_LIVE(instance) || !QFMU_ARRAY(categories, nCategories) || !R.fmi3SetDebugLogging) return fmi3Error;
+    for (size_t i = 0; i < nCategories; ++i)
+        if (!categories[i]) return fmi3Error;
     fmi3Status r = R.fmi3SetDebugLogging(instance, loggingOn, nCategories, categories);
     qfmu_instance3* in = record_of(instance);
     if (in && r == fmi3OK) { /* cppfmu's logger settings, mirrored */
@@ -543,6 +557,71 @@ EXPORT fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean logging
     return qfmu_status(r);
 }
 
+/* ---- the FMU states: made here (registered), used and freed only by their own instance ----
+ * pythonfmu3 trusts the pointers: a NULL, freed or foreign state, or a second free, would reach
+ * its Python reference counts.  Refused with fmi3Error and nothing changed (as the FMI 2.0
+ * front end's guards, instances.h). */
+EXPORT fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState* FMUState)
+{
+    if (!QFMU_LIVE(instance) || !FMUState || !R.fmi3GetFMUState) return fmi3Error;
+    if (*FMUState && !QFMU_STATE(instance, *FMUState)) return fmi3Error; /* an existing state is updated */
+    fmi3FMUState old = *FMUState;
+    fmi3Status r = qfmu_status(R.fmi3GetFMUState(instance, FMUState));
+    if (r <= fmi3Warning && *FMUState) {
+        if (old && old != *FMUState) qfmu_reg_remove(old, instance);
+        if (!qfmu_reg_add(*FMUState, instance)) return fmi3Error;
+    }
+    return r;
+}
+
+EXPORT fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState)
+{
+    if (!QFMU_LIVE(instance) || !QFMU_STATE(instance, FMUState) || !R.fmi3SetFMUState) return fmi3Error;
+    return qfmu_status(R.fmi3SetFMUState(instance, FMUState));
+}
+
+EXPORT fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState* FMUState)
+{
+    if (!QFMU_LIVE(instance) || !FMUState) return fmi3Error;
+    if (*FMUState == NULL) return fmi3OK; /* nothing to free, as the standard says */
+    if (!QFMU_STATE(instance, *FMUState) || !R.fmi3FreeFMUState) return fmi3Error;
+    fmi3FMUState was = *FMUState;
+    fmi3Status r = qfmu_status(R.fmi3FreeFMUState(instance, FMUState));
+    if (r <= fmi3Warning) qfmu_reg_remove(was, instance);
+    return r;
+}
+
+EXPORT fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t* size)
+{
+    if (!QFMU_LIVE(instance) || !QFMU_STATE(instance, FMUState) || !size || !R.fmi3SerializedFMUStateSize)
+        return fmi3Error;
+    return qfmu_status(R.fmi3SerializedFMUStateSize(instance, FMUState, size));
+}
+
+EXPORT fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[],
+                                        size_t size)
+{
+    if (!QFMU_LIVE(instance) || !QFMU_STATE(instance, FMUState) || !QFMU_ARRAY(serializedState, size)
+        || !R.fmi3SerializeFMUState)
+        return fmi3Error;
+    return qfmu_status(R.fmi3SerializeFMUState(instance, FMUState, serializedState, size));
+}
+
+EXPORT fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[], size_t size,
+                                          fmi3FMUState* FMUState)
+{
+    if (!QFMU_LIVE(instance) || !QFMU_ARRAY(serializedState, size) || !FMUState || !R.fmi3DeserializeFMUState)
+        return fmi3Error;
+    if (*FMUState && !QFMU_STATE(instance, *FMUState)) return fmi3Error;
+    fmi3FMUState old = *FMUState;
+    fmi3Status r = qfmu_status(R.fmi3DeserializeFMUState(instance, serializedState, size, FMUState));
+    if (r <= fmi3Warning && *FMUState) {
+        if (old && old != *FMUState) qfmu_reg_remove(old, instance);
+        if (!qfmu_reg_add(*FMUState, instance)) return fmi3Error;
+    }
+    return r;
+}
+
 /* 1 if the instance's set/get/step calls are served directly (pyslave.h), else 0 (as the FMI
  * 2.0 front end's). */
-EXPORT int qfmuDirectCalls(fmi3Instance instance) { return record_of(instance) != NULL; }
+EXPORT int qfmuDirectCalls(fmi3Instance instance) { return QFMU_LIVE(instance) && record_of(instance) != NULL; }
