@@ -195,21 +195,22 @@ def installed_modules(names: tuple[str, ...], dependents: tuple[str, ...] = ()):
     dropped, and what was there before is put back (with the attributes of their parent
     packages), so the FMU instances that use them are untouched. A package that is not
     installed is left as it is."""
-    shadowed = []
+    shadowed, entries = [], []
     for name in names:
         folder = installed_package(name)
         module = sys.modules.get(name)
         if folder is not None and module is not None and not _is_within(module, folder):
             shadowed.append(name)
-            sys.path.insert(0, str(folder.parent))
+            entries.append(str(folder.parent))
+    sys.path[:0] = entries
     prefixes = (*shadowed, *dependents)
     saved = {key: sys.modules.pop(key) for key in _modules_under(prefixes)}
     try:
         yield
     finally:
-        for name in shadowed:
+        for entry in entries:
             with contextlib.suppress(ValueError):
-                sys.path.remove(str(installed_package(name).parent))
+                sys.path.remove(entry)
         for key in _modules_under(prefixes):
             del sys.modules[key]
         sys.modules.update(saved)

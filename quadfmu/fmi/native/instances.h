@@ -121,7 +121,6 @@ static int qfmu_instantiate_ok(fmi2Type type, fmi2String guid, char* why, size_t
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wunused-parameter"
 #define QFMU_NEED(cond) do { if (!(cond)) return fmi2Error; } while (0)
-#define QFMU_ARRAY(a, n) ((n) == 0 || (a) != NULL)
 
 static fmi2Status qfmu_guard_fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[])
 { QFMU_NEED(QFMU_LIVE(c) && QFMU_ARRAY(cat, n)); for (size_t i = 0; i < n; ++i) QFMU_NEED(cat[i]); return QFMU_GO_ON; }

@@ -86,7 +86,6 @@
 #define QFMU_START_TIME_VR 0x7FFFFFF0u /* below 2^31: pythonfmu3 passes value references to Python as C ints */
 
 #define EXPORT QFMU_EXPORT
-#define QFMU_ARRAY(a, n) ((n) == 0 || (a) != NULL) /* an array the call reads or writes n values of */
 
 /* ---- the forwarded functions: X(return type, name, parameters, arguments, value if not loaded) */
 #define QFMU_PLAIN3(X) \

@@ -92,5 +92,6 @@ static void qfmu_reg_set_data(void* c, void* data)
 
 #define QFMU_LIVE(c) qfmu_reg_has((c), NULL)
 #define QFMU_STATE(c, s) qfmu_reg_has((s), (c))
+#define QFMU_ARRAY(a, n) ((n) == 0 || (a) != NULL) /* an array a call reads or writes n values of */
 
 #endif
