@@ -40,12 +40,13 @@ from xml.etree import ElementTree
 NATIVE = Path(__file__).resolve().parent / "native"
 SOURCE = NATIVE / "pyfmu_loader.c"
 """The FMI 2.0 front end (the exports and the forwarding)."""
-SOURCES = (SOURCE, NATIVE / "pystart.c", NATIVE / "qfmu_platform.c", NATIVE / "pyslave.c")
+SOURCES = (SOURCE, NATIVE / "pystart.c", NATIVE / "qfmu_platform.c", NATIVE / "pyslave.c", NATIVE / "cache.c")
 """What the loader is compiled from: the front end, finding and starting Python (FMI-free),
-the operating-system calls, and the direct calls into the Python slave (FMI-free; with their
-headers ``pystart.h``, ``qfmu_platform.h`` and ``pyslave.h``)."""
+the operating-system calls, the direct calls into the Python slave (FMI-free) and the
+standalone FMUs' interpreter cache (with their headers ``pystart.h``, ``qfmu_platform.h``,
+``pyslave.h`` and ``cache.h``)."""
 HEADERS = (NATIVE / "pystart.h", NATIVE / "qfmu_platform.h", NATIVE / "instances.h", NATIVE / "registry.h",
-           NATIVE / "pyslave.h")
+           NATIVE / "pyslave.h", NATIVE / "cache.h")
 REAL_BINARY = "libpythonfmu-export.so"
 """Where PythonFMU's own binary goes (its SONAME), beside the loader."""
 

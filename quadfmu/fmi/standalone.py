@@ -15,9 +15,11 @@ carries the building interpreter under ``resources/python-runtime/``:
   whole ``encodings`` package (codecs are looked up by name at run time);
 * ``lib/python3.X/lib-dynload/``: the extension modules among them.
 
-The loader copies these once into ``<user cache>/quadfmu/python-<X.Y>-<digest>/`` and starts
-that copy isolated, so the interpreter outlives the folder of the FMU that started it and one
-copy serves every FMU of the same build (docs/interop.md, "Standalone FMUs").
+python.cfg lists each of them as ``file=<sha256> <path>``. The loader copies these once into
+the per-user ``<user cache>/quadfmu/python-<X.Y>-<digest>/``, checks every file against its
+SHA-256 before loading anything from there (``native/cache.c``) and starts that copy isolated,
+so the interpreter outlives the folder of the FMU that started it and one copy serves every
+FMU of the same build (docs/interop.md, "Standalone FMUs").
 """
 
 from __future__ import annotations
@@ -41,6 +43,7 @@ from pathlib import Path
 RUNTIME = "resources/python-runtime"
 CONFIG = f"{RUNTIME}/python.cfg"
 _FIXED_ZIP_TIME = (1980, 1, 1, 0, 0, 0)
+_MAX_FILES, _MAX_NAME = 64, 189  # what native/pystart.c keeps of python.cfg's file= lines (cache.h)
 
 
 @dataclass(frozen=True)
@@ -74,7 +77,13 @@ def runtime_config(record: dict[str, str], bundle: Bundle | None) -> bytes:
     lines += [f"{key}={record[key]}" for key in ("version", "libpython", "home", "executable")]
     if bundle is not None and bundle.files:
         lines += [f"bundle={bundle.library}", f"digest={bundle.digest}"]
-        lines += [f"file={name}" for name in sorted(bundle.files)]
+        too_long = [n for n in bundle.files if len(n) > _MAX_NAME or any(c.isspace() for c in n)]
+        if len(bundle.files) > _MAX_FILES or too_long:
+            raise ValueError(f"the bundle has {len(bundle.files)} files (the loader reads {_MAX_FILES}) or "
+                             f"names it cannot read (longer than {_MAX_NAME} or with spaces): {too_long}")
+        # each file with its SHA-256: the loader checks every cached copy before loading it
+        lines += [f"file={hashlib.sha256(bundle.files[name]).hexdigest()} {name}"
+                  for name in sorted(bundle.files)]
     return ("\n".join(lines) + "\n").encode()
 
 

@@ -17,8 +17,9 @@
  *      python3), a preloaded libpython, or one that an earlier FMU brought in.  Running: used as
  *      it is, nothing touched.  Not running (a preloaded library): started as in 4.
  *   2. the interpreter bundled in the FMU (standalone FMUs): copied once into a content-
- *      addressed cache folder (<user cache>/quadfmu/python-<version>-<digest>/, so that it
- *      outlives the FMU's folder and is shared by every FMU with the same bundle), opened from
+ *      addressed per-user cache folder (<user cache>/quadfmu/python-<version>-<digest>/, so that
+ *      it outlives the FMU's folder and is shared by every FMU with the same bundle; each file
+ *      checked against its digest, else a private temporary folder: cache.c), opened from
  *      there and started isolated (PyConfig_InitIsolatedConfig: PYTHONHOME, PYTHONPATH and the
  *      user site are ignored; no site; home = the cache folder);
  *   3. the building interpreter's library (absolute path from python.cfg), started with
@@ -34,6 +35,7 @@
 #define _GNU_SOURCE /* Python.h wants POSIX types (struct timespec) under -std=c99 */
 #endif
 #include "pystart.h"
+#include "cache.h"
 #include "qfmu_platform.h"
 
 #include <stdarg.h>
@@ -69,7 +71,7 @@ static char why[1024];             /* why the current candidate failed */
 static struct {
     char version[16], libpython[QFMU_PATH_MAX], home[QFMU_PATH_MAX], executable[QFMU_PATH_MAX];
     char bundle[QFMU_PATH_MAX], digest[80], folder[QFMU_PATH_MAX];
-    char files[64][256];
+    char files[64][QFMU_CACHE_ENTRY];
     int nfiles, found;
 } cfg;
 
@@ -354,75 +356,27 @@ static int try_library(const char* path, const char* label, int how, const char*
 }
 
 #ifndef _WIN32 /* Linux: the bundle and the system's libraries (Windows: qfmu_win_python_candidates) */
-/* ---- the bundled interpreter, through the cache ------------------------------------------ */
-static int make_parents(char* path)
-{
-    for (char* p = path + 1; *p; ++p)
-        if (*p == QFMU_SEP) {
-            *p = '\0';
-            int ok = qfmu_mkdir(path);
-            *p = QFMU_SEP;
-            if (!ok) return 0;
-        }
-    return 1;
-}
-
-/* <cache>/quadfmu/python-<version>-<digest>/, filled from the FMU's bundle if not there yet. */
-static int cached_bundle(char* out, size_t size)
-{
-    char base[QFMU_PATH_MAX];
-    if (!qfmu_cache_directory(base, sizeof base)) {
-        note_why("no cache folder (neither XDG_CACHE_HOME, HOME nor a temporary folder)");
-        return 0;
-    }
-    snprintf(out, size, "%s%cquadfmu%cpython-%s-%.16s", base, QFMU_SEP, QFMU_SEP, cfg.version, cfg.digest);
-    char probe[QFMU_PATH_MAX + 300];
-    snprintf(probe, sizeof probe, "%s%c%s", out, QFMU_SEP, cfg.bundle);
-    if (qfmu_is_file(probe)) return 1; /* complete: folders appear only whole (rename below) */
-    char tmp[QFMU_PATH_MAX + 64];
-    snprintf(tmp, sizeof tmp, "%s.tmp-%lu", out, qfmu_process_id());
-    for (int i = 0; i < cfg.nfiles; ++i) {
-        char from[QFMU_PATH_MAX + 300], to[QFMU_PATH_MAX + 400];
-        snprintf(from, sizeof from, "%s%c%s", cfg.folder, QFMU_SEP, cfg.files[i]);
-        snprintf(to, sizeof to, "%s%c%s", tmp, QFMU_SEP, cfg.files[i]);
-        if (!make_parents(to) || !qfmu_copy_file(from, to)) {
-            note_why("cannot copy %s to %s", from, to);
-            return 0;
-        }
-    }
-    if (!qfmu_rename(tmp, out) && !qfmu_is_file(probe)) {
-        note_why("cannot move %s to %s", tmp, out);
-        return 0;
-    }
-    if (qfmu_is_dir(tmp)) { /* another process was first: its copy is the same; drop ours */
-        for (int i = cfg.nfiles - 1; i >= 0; --i) {
-            char to[QFMU_PATH_MAX + 400];
-            snprintf(to, sizeof to, "%s%c%s", tmp, QFMU_SEP, cfg.files[i]);
-            qfmu_remove_file(to);
-            for (char* s = strrchr(to, QFMU_SEP); s && s > to + strlen(tmp); s = strrchr(to, QFMU_SEP)) {
-                *s = '\0';
-                qfmu_remove_dir(to);
-            }
-        }
-        qfmu_remove_dir(tmp);
-    }
-    return 1;
-}
-
+/* ---- the bundled interpreter, through the cache (cache.c) ------------------------------ */
 static int try_bundled(void)
 {
     if (!cfg.bundle[0]) {
         add_trace("the bundled interpreter (none: the FMU was built without one)");
         return 0;
     }
-    char dir[QFMU_PATH_MAX], lib[QFMU_PATH_MAX + 300], label[QFMU_PATH_MAX + 400];
-    if (!cached_bundle(dir, sizeof dir)) {
+    char dir[QFMU_PATH_MAX], lib[QFMU_PATH_MAX + 300], label[QFMU_PATH_MAX + 400], note[4096];
+    if (!qfmu_bundle_folder(cfg.folder, cfg.version, cfg.digest, cfg.files, cfg.nfiles, dir, sizeof dir, note,
+                            sizeof note, why, sizeof why)) {
         add_trace("the bundled interpreter (%s)", why);
         return 0;
     }
     snprintf(lib, sizeof lib, "%s%c%s", dir, QFMU_SEP, cfg.bundle);
     snprintf(label, sizeof label, "the bundled interpreter %s", lib);
-    return try_library(lib, label, START_ISOLATED, dir);
+    if (!try_library(lib, label, START_ISOLATED, dir)) return 0;
+    if (note[0]) { /* what the cache repaired, or why it was not used: on the one info line */
+        size_t used = strlen(info);
+        snprintf(info + used, sizeof info - used, "; %s", note);
+    }
+    return 1;
 }
 
 /* ---- the system's ------------------------------------------------------------------------ */

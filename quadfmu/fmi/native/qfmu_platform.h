@@ -49,17 +49,6 @@ int qfmu_same_file(const char* a, const char* b);
 /* The folder this loader's own binary is in (resolved), into out; 0 if unknown. */
 int qfmu_own_directory(char* out, size_t size);
 
-/* Creating a folder (0 if it fails and is not there), copying a file whole, renaming. */
-int qfmu_mkdir(const char* path);
-int qfmu_copy_file(const char* from, const char* to);
-int qfmu_rename(const char* from, const char* to);
-int qfmu_remove_file(const char* path);
-int qfmu_remove_dir(const char* path);
-/* The user's cache folder (XDG_CACHE_HOME, else HOME/.cache, else the password database's
- * home/.cache, else the temporary folder), into out; 0 if none. */
-int qfmu_cache_directory(char* out, size_t size);
-/* A number that differs between processes (for temporary names). */
-unsigned long qfmu_process_id(void);
 /* The entries of PATH, one after another: i from 0; 0 when there are no more. */
 int qfmu_path_entry(int i, char* out, size_t size);
 /* The resolved path of a file (symbolic links followed), into out; 0 if it fails. */

@@ -253,53 +253,6 @@ int qfmu_own_directory(char* out, size_t size)
     return 1;
 }
 
-int qfmu_mkdir(const char* path)
-{
-    wchar_t w[QFMU_PATH_MAX];
-    if (!to_wide(path, w, QFMU_PATH_MAX)) return 0;
-    return CreateDirectoryW(w, NULL) || GetLastError() == ERROR_ALREADY_EXISTS;
-}
-
-int qfmu_copy_file(const char* from, const char* to)
-{
-    wchar_t a[QFMU_PATH_MAX], b[QFMU_PATH_MAX];
-    return to_wide(from, a, QFMU_PATH_MAX) && to_wide(to, b, QFMU_PATH_MAX) && CopyFileW(a, b, FALSE);
-}
-
-int qfmu_rename(const char* from, const char* to)
-{
-    /* like rename(2) for a folder: fails if the target exists (another process was first) */
-    wchar_t a[QFMU_PATH_MAX], b[QFMU_PATH_MAX];
-    return to_wide(from, a, QFMU_PATH_MAX) && to_wide(to, b, QFMU_PATH_MAX) && MoveFileExW(a, b, 0);
-}
-
-int qfmu_remove_file(const char* path)
-{
-    wchar_t w[QFMU_PATH_MAX];
-    return to_wide(path, w, QFMU_PATH_MAX) && DeleteFileW(w);
-}
-
-int qfmu_remove_dir(const char* path)
-{
-    wchar_t w[QFMU_PATH_MAX];
-    return to_wide(path, w, QFMU_PATH_MAX) && RemoveDirectoryW(w);
-}
-
-int qfmu_cache_directory(char* out, size_t size)
-{
-    /* %LOCALAPPDATA% (the per-user, non-roaming application data), else the temporary folder */
-    wchar_t w[QFMU_PATH_MAX];
-    DWORD k = GetEnvironmentVariableW(L"LOCALAPPDATA", w, QFMU_PATH_MAX);
-    if (k == 0 || k >= QFMU_PATH_MAX) {
-        k = GetTempPathW(QFMU_PATH_MAX, w);
-        if (k == 0 || k >= QFMU_PATH_MAX) return 0;
-        if (w[k - 1] == L'\\') w[k - 1] = L'\0';
-    }
-    return to_utf8(w, out, size);
-}
-
-unsigned long qfmu_process_id(void) { return (unsigned long)GetCurrentProcessId(); }
-
 int qfmu_path_entry(int i, char* out, size_t size)
 {
     /* PATH's entries are separated by ';' (and may be quoted); empty ones are skipped */
