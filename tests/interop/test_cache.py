@@ -218,3 +218,19 @@ def test_a_damaged_cache_is_repaired_with_one_line(damage, host, unzipped, tmp_p
         else:
             assert notes == [], notes  # repaired for good
     assert {str(p) for p in cache.rglob("*")} == {*before, str(path)}  # no temporary copy left
+
+
+def test_a_damaged_file_in_the_fmu_itself_is_never_cached_nor_loaded(host, unzipped, tmp_path):  # noqa: F811
+    folder, md = unzipped["plant"]
+    copy = Path(shutil.copytree(folder, tmp_path / "plant"))
+    zipped = copy / "resources" / "python-runtime" / "lib" / "python311.zip"
+    data = bytearray(zipped.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    zipped.write_bytes(bytes(data))
+    cache, private = tmp_path / "cache", tmp_path / "tmp"
+    private.mkdir()
+    proc = run_plant(host, (copy, md), tmp_path, {"XDG_CACHE_HOME": str(cache), "TMPDIR": str(private)})
+    search = next(ln for ln in proc.stderr.splitlines() if "Python search:" in ln)
+    assert f"the FMU's {zipped} is damaged: its SHA-256 is not the one python.cfg records" in search, search
+    assert "the bundled interpreter (" in search  # skipped: the next candidate was used
+    assert not list(cache.rglob("python311.zip")) and not list(private.iterdir())
