@@ -23,13 +23,18 @@ from test_c_host import command, host, unzipped  # noqa: F401  (fixtures)
 from test_portable import _can_unshare
 
 UID = 65534  # nobody: the other user
-LIB = "lib/libpython3.11.so.1.0"
+
+
+def record(folder: Path) -> tuple[dict[str, str], list[str]]:
+    """The FMU's python.cfg: its keys, and the paths of its bundled files."""
+    lines = (folder / "resources" / "python-runtime" / "python.cfg").read_text().splitlines()
+    cfg = dict(line.split("=", 1) for line in lines if "=" in line)
+    return cfg, [line.split(" ", 1)[1] for line in lines if line.startswith("file=")]
 
 
 def bundle_name(folder: Path) -> str:
     """python-<X.Y>-<digest[:16]>: the cache folder of the FMU's bundle."""
-    text = (folder / "resources" / "python-runtime" / "python.cfg").read_text()
-    cfg = dict(line.split("=", 1) for line in text.splitlines() if "=" in line)
+    cfg, _ = record(folder)
     return f"python-{cfg['version']}-{cfg['digest'][:16]}"
 
 
@@ -108,7 +113,8 @@ def test_a_library_planted_by_another_user_is_never_loaded(where, host, unzipped
     else:
         env = {"XDG_CACHE_HOME": str(shared / "theirs" / "cache"), "TMPDIR": str(private)}
         plant_in = shared / "theirs" / "cache" / "quadfmu"
-    as_other_user(f"umask 022; mkdir -p '{plant_in}/{name}/lib'; cp '{lib}' '{plant_in}/{name}/{LIB}'")
+    bundle = record(plant[0])[0]["bundle"]  # lib/libpython3.X.so.1.0
+    as_other_user(f"umask 022; mkdir -p '{plant_in}/{name}/lib'; cp '{lib}' '{plant_in}/{name}/{bundle}'")
     proc = run_plant(host, plant, tmp_path, env)
     assert not marker.exists(), f"the planted library ran: {proc.stderr[-2000:]}"
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -197,8 +203,10 @@ def test_a_damaged_cache_is_repaired_with_one_line(damage, host, unzipped, tmp_p
     assert first.returncode == 0, first.stderr[-3000:]
     folder = cache / "quadfmu" / bundle_name(plant[0])
     assert started_from(first) == str(folder)
-    target = {"truncated-libpython": LIB, "deleted-libpython": LIB, "deleted-zip": "lib/python311.zip",
-              "deleted-extension": "lib/python3.11/lib-dynload/math.cpython-311-x86_64-linux-gnu.so"}[damage]
+    cfg, files = record(plant[0])
+    target = {"truncated-libpython": cfg["bundle"], "deleted-libpython": cfg["bundle"],
+              "deleted-zip": next(f for f in files if f.endswith(".zip")),
+              "deleted-extension": next(f for f in files if "/lib-dynload/math." in f)}[damage]
     path = folder / target
     if damage.startswith("truncated"):
         with open(path, "r+b") as f:
@@ -223,7 +231,7 @@ def test_a_damaged_cache_is_repaired_with_one_line(damage, host, unzipped, tmp_p
 def test_a_damaged_file_in_the_fmu_itself_is_never_cached_nor_loaded(host, unzipped, tmp_path):  # noqa: F811
     folder, md = unzipped["plant"]
     copy = Path(shutil.copytree(folder, tmp_path / "plant"))
-    zipped = copy / "resources" / "python-runtime" / "lib" / "python311.zip"
+    zipped = copy / "resources" / "python-runtime" / next(f for f in record(copy)[1] if f.endswith(".zip"))
     data = bytearray(zipped.read_bytes())
     data[len(data) // 2] ^= 0xFF
     zipped.write_bytes(bytes(data))
