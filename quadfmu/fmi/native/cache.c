@@ -516,10 +516,11 @@ static int use_cache(const char* source, const char* version, const char* digest
 static char private_root[QFMU_PATH_MAX + 64];
 static char (*private_files)[QFMU_CACHE_ENTRY];
 static int private_count;
+static pid_t private_owner; /* a forked child that exits leaves its parent's folder alone */
 
 static void remove_private(void)
 {
-    if (private_root[0]) remove_tree(private_root, private_files, private_count);
+    if (private_root[0] && getpid() == private_owner) remove_tree(private_root, private_files, private_count);
 }
 
 /* The loader stays mapped to the end of the process (its exit handler removes the folder:
@@ -555,6 +556,7 @@ static int use_private(const char* source, char (*files)[QFMU_CACHE_ENTRY], int 
             snprintf(private_root, sizeof private_root, "%s", tmp);
             private_files = files;
             private_count = nfiles;
+            private_owner = getpid();
             keep_loader();
             atexit(remove_private);
             return 1;
