@@ -242,3 +242,28 @@ def test_a_damaged_file_in_the_fmu_itself_is_never_cached_nor_loaded(host, unzip
     assert f"the FMU's {zipped} is damaged: its SHA-256 is not the one python.cfg records" in search, search
     assert "the bundled interpreter (" in search  # skipped: the next candidate was used
     assert not list(cache.rglob("python311.zip")) and not list(private.iterdir())
+
+
+def test_with_no_room_anywhere_the_search_names_both_reasons(host, unzipped, tmp_path):  # noqa: F811
+    """The cache and every temporary folder full: the bundled interpreter is skipped with both
+    reasons in the search's trace, and the next candidate (the building interpreter) runs."""
+    needs_unshare()
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    # pytest's folders (the host, the FMU, the cache) are under /tmp: /tmp is covered by a tiny
+    # tmpfs and the top folder of them bound back into it
+    top = Path("/tmp") / tmp_path.relative_to("/tmp").parts[0] if tmp_path.is_relative_to("/tmp") else None
+    lines = ["mount --bind /tmp /mnt"]
+    places = [p for p in ("/tmp", "/var/tmp", "/dev/shm") if os.path.isdir(p)]
+    lines += [f"mount -t tmpfs -o size=1m,mode=1777 none '{place}'" for place in places]
+    if top is not None:
+        lines += [f"mkdir '{top}'", f"mount --bind '/mnt/{top.name}' '{top}'"]
+    lines.append(f"mount -t tmpfs -o size=1m,mode=0700 none '{cache}'")
+    proc = run_plant(host, unzipped["plant"], tmp_path, {"XDG_CACHE_HOME": str(cache)}, "\n".join(lines))
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    search = next(ln for ln in proc.stderr.splitlines() if "Python search:" in ln)
+    assert "the bundled interpreter (the per-user cache cannot be used (" in search, search
+    assert "nor a private temporary folder (" in search, search
+    # each with its reason: the cache's and every temporary folder's
+    assert search.count("No space left on device") == 1 + len(places), search
+    assert "the building interpreter's" in search and "(used)" in search, search

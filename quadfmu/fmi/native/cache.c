@@ -178,7 +178,8 @@ static int write_all(int fd, const unsigned char* p, size_t n)
     return 1;
 }
 
-/* Read fd to its end, hashing (and copying to out, if out >= 0).  0 with errno on failure. */
+/* Read fd to its end, hashing (and copying to out, if out >= 0).  1; 0 if reading failed, -1
+ * if writing did (with errno). */
 static int hash_fd(int in, int out, char hex[65])
 {
     static unsigned char buf[1 << 16];
@@ -190,7 +191,7 @@ static int hash_fd(int in, int out, char hex[65])
         if (n < 0) return 0;
         if (n == 0) break;
         sha256_update(&s, buf, (size_t)n);
-        if (out >= 0 && !write_all(out, buf, (size_t)n)) return 0;
+        if (out >= 0 && !write_all(out, buf, (size_t)n)) return -1;
     }
     sha256_hex(&s, hex);
     return 1;
@@ -329,8 +330,9 @@ static int install(const char* source, const char* root, const char* name, const
         return 0;
     }
     char got[65];
-    int ok = hash_fd(in, out, got);
-    if (!ok) say("cannot copy %s to %s: %s", from, tmp, strerror(errno));
+    int copied = hash_fd(in, out, got), ok = copied == 1;
+    if (copied == 0) say("cannot read the FMU's %s: %s", from, strerror(errno));
+    if (copied < 0) say("cannot write %s: %s", tmp, strerror(errno));
     if (ok && fsync(out) != 0) {
         say("cannot write %s: %s", tmp, strerror(errno));
         ok = 0;
@@ -369,7 +371,7 @@ static int verified(const char* root, const char* name, const char* hex, char* w
     if (fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) snprintf(what, size, "%s is not a file", name);
     else if (st.st_uid != geteuid()) snprintf(what, size, "%s is owned by uid %u", name, (unsigned)st.st_uid);
     else if (st.st_mode & 022) snprintf(what, size, "%s is writable by others", name);
-    else if (!hash_fd(fd, -1, got)) snprintf(what, size, "%s cannot be read: %s", name, strerror(errno));
+    else if (hash_fd(fd, -1, got) != 1) snprintf(what, size, "%s cannot be read: %s", name, strerror(errno));
     else if (strcmp(got, hex) != 0) snprintf(what, size, "%s is truncated or changed (its SHA-256 differs)", name);
     else ok = 1;
     close(fd);
