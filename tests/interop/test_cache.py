@@ -29,7 +29,7 @@ def record(folder: Path) -> tuple[dict[str, str], list[str]]:
     """The FMU's python.cfg: its keys, and the paths of its bundled files."""
     lines = (folder / "resources" / "python-runtime" / "python.cfg").read_text().splitlines()
     cfg = dict(line.split("=", 1) for line in lines if "=" in line)
-    return cfg, [line.split(" ", 1)[1] for line in lines if line.startswith("file=")]
+    return cfg, [line[5:].split(" ")[-1] for line in lines if line.startswith("file=")]  # <sha256> <path>
 
 
 def bundle_name(folder: Path) -> str:
