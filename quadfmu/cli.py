@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 import time
 from collections.abc import Sequence
@@ -20,6 +21,20 @@ SSP_SYSTEMS = {stem: name for name, stem in SYSTEM_SSPS.items()}
 SYSTEM_NAMES = tuple(SYSTEM_SSPS)
 FMI3_DIR = "fmi3"
 """The FMI 3.0 systems: ssp/fmi3/quadrotor.ssp, ssp/fmi3/quadrotor_flight.ssp (quadfmu.fmi.build)."""
+
+COMMANDS = {
+    "simulate": ("run the closed loop (default scenario: the seed's experiment)", None),
+    "report": ("reproduce the seed's evaluation and go past it (Markdown, HTML, PNG, JSON)",
+               "quadfmu.studies.report.command"),
+    "validate": ("check a third-party plant FMU against the contract and our plant",
+                 "quadfmu.studies.validate"),
+    "campaign": ("many runs on Dask from a TOML spec: a parquet table and a summary",
+                 "quadfmu.studies.campaign.command"),
+}
+"""Each subcommand: its line in ``quadfmu --help`` and the module holding its ``add_arguments``
+and ``run`` (simulate's are here). Only the module of the command named on the command line is
+imported: ``quadfmu --help`` and ``quadfmu simulate`` import neither the campaign (Dask, the
+samplers, pyarrow) nor the report nor the validation (tests/unit/test_cli_imports.py)."""
 
 
 class ProgressBar:
@@ -82,8 +97,7 @@ def _experiment_text(argv: Sequence[str], what: str) -> str:
 
 def _add_simulate(sub: argparse._SubParsersAction, common: argparse.ArgumentParser,
                   argv: Sequence[str] = ()) -> None:
-    p = sub.add_parser("simulate", help="run the closed loop (default scenario: the seed's experiment)",
-                       parents=[common])
+    p = sub.add_parser("simulate", help=COMMANDS["simulate"][0], parents=[common])
     p.add_argument("ssp", nargs="?", default=None,
                    help=f"system description (default: {DEFAULT_SSP}; not used by --engine direct)")
     p.add_argument("--engine", choices=("fmpy", "direct"), default="fmpy",
@@ -170,41 +184,43 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
-def _main(argv: Sequence[str] | None = None) -> int:
-    from quadfmu.exits import guarded
+def named_command(argv: Sequence[str]) -> str | None:
+    """The subcommand on the command line: its first word that is not an option (the top-level
+    parser has no option taking a value), or None (``quadfmu --help``, or no command)."""
+    return next((a for a in argv if not a.startswith("-")), None)
 
+
+def _main(argv: Sequence[str] | None = None) -> int:
+    words = list(sys.argv[1:] if argv is None else argv)
+    chosen = named_command(words)
     parser = argparse.ArgumentParser(
         prog="quadfmu",
         description="Robust inverse dynamics quadrotor attitude control as FMI 2.0 co-simulation")
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--debug", action="store_true", help="show the traceback of an error")
     sub = parser.add_subparsers(dest="command", required=True)
-    _add_simulate(sub, common, list(sys.argv[1:] if argv is None else argv))
-    # light at import: the heavy imports happen in run()
-    from quadfmu.studies import validate
-    from quadfmu.studies.campaign import command as campaign
-    from quadfmu.studies.report import command as report
-
-    report.add_arguments(sub.add_parser(
-        "report", help="reproduce the seed's evaluation and go past it (Markdown, HTML, PNG, JSON)",
-        parents=[common]))
-    validate.add_arguments(sub.add_parser(
-        "validate", help="check a third-party plant FMU against the contract and our plant",
-        parents=[common]))
-    campaign.add_arguments(sub.add_parser(
-        "campaign", help="many runs on Dask from a TOML spec: a parquet table and a summary",
-        parents=[common]))
+    runs = {}
+    for name, (text, module) in COMMANDS.items():
+        if name != chosen:  # listed in --help, its options and imports left out
+            sub.add_parser(name, help=text, parents=[common])
+        elif module is None:
+            _add_simulate(sub, common, words)
+            runs[name] = _simulate
+        else:  # light at import: the heavy imports happen in run()
+            command = importlib.import_module(module)
+            command.add_arguments(sub.add_parser(name, help=text, parents=[common]))
+            runs[name] = command.run
     args = parser.parse_args(argv)
-    commands = {"simulate": _simulate, "report": report.run, "validate": validate.run,
-                "campaign": campaign.run}
-    if args.command not in commands:
+    if args.command not in runs:
         parser.error(f"unknown command {args.command}")
+    from quadfmu.exits import guarded
+
     # exit codes and messages: quadfmu/exits.py (0 ok, 1 run failed, 2 bad input, 130/143)
     if argv is None:  # the process's own command line (not a call from Python): see quadfmu.interrupt
         from quadfmu.interrupt import ENDING_PROCESS
 
         ENDING_PROCESS[0] = True
-    return guarded(args.command, lambda: commands[args.command](args), debug=args.debug)
+    return guarded(args.command, lambda: runs[args.command](args), debug=args.debug)
 
 
 if __name__ == "__main__":
