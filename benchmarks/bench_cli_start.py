@@ -2,21 +2,24 @@
 
     .venv/bin/python benchmarks/bench_cli_start.py [--repeat N] [--base COMMIT]
 
-The code of ``--base`` (default: the last commit before issue 30's lazy command line) is
-unpacked with ``git archive`` (``bench_system.unpack``); each tree builds its own stand
-(``build_fmus.py --no-container`` into a folder of its own). Then, as whole processes started
-the way the ``quadfmu`` console script starts (``from quadfmu.cli import main``), the two trees
-in turn, the order alternating, ``--repeat`` times each, the best wall time of each kept:
+The code of ``--base`` (default: the last commit before issue 30's lazy command line) and the
+working tree's (``git stash create``: its tracked files as they are now) are unpacked with
+``git archive`` (``bench_system.unpack``); each tree builds its own stand (``build_fmus.py
+--no-container``). Then, as whole processes started the way the ``quadfmu`` console script
+starts (``from quadfmu.cli import main``), the two trees in turn, the order alternating,
+``--repeat`` times each:
 
 * ``quadfmu --help``;
 * ``quadfmu simulate`` of the stand for 1 ms (one step), CSV written: the command's own cost,
   the run itself being nothing.
 
-Each tree's Python files are compiled first (``compileall``) and the children run without
-``PYTHONDONTWRITEBYTECODE``, as after an installation: otherwise every start would compile the
-project from source again, a cost no user pays twice. The FMUs' own Python files (PythonFMU's
-and the components', unpacked into a new folder by every run) are compiled by every run in
-both trees alike.
+Twice: first with no byte code of the project (``PYTHONDONTWRITEBYTECODE=1``, as the shells of
+this project's machines set it: every start compiles each module it imports from source), then
+with the trees compiled (``compileall``, as after ``pip install``). The FMUs' own Python files
+(PythonFMU's and the components', unpacked into a new folder by every run) are compiled by
+every run in both. The best wall time and the best CPU time (user and system, of the child) are
+kept apart: on a busy machine the CPU times are the steadier figures; the targets are read on
+the wall times of compiled trees.
 
 Prints each figure, the new/old ratios, the modules of numpy, Dask, SALib, pyarrow and
 matplotlib that each tree's ``--help`` imports, the machine's load before and after, and the
@@ -28,6 +31,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -55,34 +59,49 @@ HEAVY_OF_HELP = ("import contextlib, io, sys\n"
                  f"print(' '.join(sorted({{m.split('.')[0] for m in sys.modules}} & set({HEAVY!r}))))")
 
 
-def environment(tree: Path) -> dict[str, str]:
-    """The children's environment: ``tree`` first on the path, byte code cached."""
+MODES = ("no byte code", "compiled")
+
+
+def environment(tree: Path, mode: str = MODES[0]) -> dict[str, str]:
+    """The children's environment: ``tree`` first on the path; in ``no byte code`` none is
+    written (nor, as the trees are unpacked without any, read)."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     env["PYTHONPATH"] = str(tree)
+    if mode == MODES[0]:
+        env["PYTHONDONTWRITEBYTECODE"] = "1"
     return env
 
 
+def working_tree() -> str:
+    """A commit of the working tree's tracked files as they are now (HEAD when unchanged)."""
+    made = subprocess.run(["git", "-C", str(ROOT), "stash", "create"], check=True, capture_output=True,
+                          text=True).stdout.strip()
+    return made or "HEAD"
+
+
 def prepare(tree: Path, out: Path) -> Path:
-    """Compile ``tree``'s Python files, build its stand into ``out``; the stand's SSP."""
+    """Build ``tree``'s stand into ``out``, writing no byte code into ``tree``; its SSP."""
     env = environment(tree)
     where = subprocess.run([sys.executable, "-c", "import quadfmu; print(quadfmu.__file__)"], env=env,
-                           cwd=out.parent, check=True, capture_output=True, text=True).stdout.strip()
+                           cwd=out, check=True, capture_output=True, text=True).stdout.strip()
     if not Path(where).resolve().is_relative_to(tree.resolve()):
         raise SystemExit(f"{tree}: its children import quadfmu from {where}")
-    subprocess.run([sys.executable, "-m", "compileall", "-q", str(tree / "quadfmu")], env=env, check=True,
-                   capture_output=True)
     subprocess.run([sys.executable, str(tree / "build_fmus.py"), "--no-container", "--fmu-dir",
                     str(out / "fmus"), "--ssp-dir", str(out / "ssp")], env=env, cwd=tree, check=True,
                    capture_output=True)
     return out / "ssp" / "quadrotor.ssp"
 
 
-def whole_process(tree: Path, args: list[str], cwd: Path) -> float:
-    """Wall time of the ``quadfmu`` command ``args`` run from ``tree`` as a process of its own."""
+def whole_process(tree: Path, args: list[str], cwd: Path, mode: str) -> tuple[float, float]:
+    """Wall and CPU time of the ``quadfmu`` command ``args`` run from ``tree`` as a process of
+    its own."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-c", CONSOLE_SCRIPT, *args], env=environment(tree), cwd=cwd,
+    subprocess.run([sys.executable, "-c", CONSOLE_SCRIPT, *args], env=environment(tree, mode), cwd=cwd,
                    check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    return time.perf_counter() - t0
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
 
 
 def heavy_of_help(tree: Path, cwd: Path) -> str:
@@ -97,7 +116,7 @@ def _load(avg) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=7,
-                        help="timings of each command per tree (the best kept)")
+                        help="timings of each command per tree and mode (the best kept)")
     parser.add_argument("--base", default=BASE, help="the old code's commit")
     args = parser.parse_args()
     if args.repeat < 1:
@@ -105,38 +124,50 @@ def main() -> None:
     load_before = os.getloadavg()
     work = Path(tempfile.mkdtemp(prefix="quadfmu_bench_cli_"))
     try:
-        trees = {"old": unpack(args.base, work / "old"), "new": ROOT}
-        ssp, heavy = {}, {}
+        trees = {"old": unpack(args.base, work / "old"), "new": unpack(working_tree(), work / "new")}
+        ssp, heavy, runs = {}, {}, {}
         for label, tree in trees.items():
-            (work / f"{label}-run").mkdir()
-            ssp[label] = prepare(tree, work / f"{label}-run")
-            heavy[label] = heavy_of_help(tree, work / f"{label}-run")
+            runs[label] = work / f"{label}-run"
+            runs[label].mkdir()
+            ssp[label] = prepare(tree, runs[label])
+            heavy[label] = heavy_of_help(tree, runs[label])
         commands = {
             "quadfmu --help": lambda label: ["--help"],
             "quadfmu simulate, 1 ms": lambda label: [
                 "simulate", str(ssp[label]), "--stop-time", "0.001", "--quiet", "--output",
-                str(work / f"{label}-run" / "r.csv")],
+                str(runs[label] / "r.csv")],
         }
-        best = {label: dict.fromkeys(commands, math.inf) for label in trees}
-        for k in range(args.repeat):
-            for name, argv in commands.items():
-                for label in (("old", "new") if k % 2 == 0 else ("new", "old")):
-                    wall = whole_process(trees[label], argv(label), work / f"{label}-run")
-                    best[label][name] = min(best[label][name], wall)
+        best = {(mode, label, name): (math.inf, math.inf) for mode in MODES for label in trees
+                for name in commands}
+        for mode in MODES:
+            if mode == "compiled":
+                for tree in trees.values():
+                    subprocess.run([sys.executable, "-m", "compileall", "-q", str(tree / "quadfmu")],
+                                   check=True, capture_output=True)
+            for k in range(args.repeat):
+                for name, argv in commands.items():
+                    for label in (("old", "new") if k % 2 == 0 else ("new", "old")):
+                        wall, cpu = whole_process(trees[label], argv(label), runs[label], mode)
+                        w, c = best[mode, label, name]
+                        best[mode, label, name] = (min(w, wall), min(c, cpu))
     finally:
         shutil.rmtree(work, ignore_errors=True)
     print(f"machine load: before {_load(load_before)}, after {_load(os.getloadavg())}; "
           f"old: {args.base}, new: the working tree; best of {args.repeat}, whole processes")
-    for name in commands:
-        old, new = best["old"][name], best["new"][name]
-        print(f"{name}: old {old:.3f} s, new {new:.3f} s, new/old {new / old:.2f}")
+    for mode in MODES:
+        print(f"{mode}:")
+        for name in commands:
+            (wo, co), (wn, cn) = best[mode, "old", name], best[mode, "new", name]
+            print(f"  {name}: wall old {wo:.3f} s, new {wn:.3f} s, new/old {wn / wo:.2f}; "
+                  f"CPU old {co:.3f} s, new {cn:.3f} s, new/old {cn / co:.2f}")
     print(f"heavy modules imported by --help: old: {heavy['old']}; new: {heavy['new']}")
-    help_new = best["new"]["quadfmu --help"]
-    ratio = best["new"]["quadfmu simulate, 1 ms"] / best["old"]["quadfmu simulate, 1 ms"]
-    print(f"target: quadfmu --help <= {HELP_TARGET:g} s: {help_new:.3f} s, "
+    help_new = best["compiled", "new", "quadfmu --help"][0]
+    sim = "quadfmu simulate, 1 ms"
+    ratio = best["compiled", "new", sim][0] / best["compiled", "old", sim][0]
+    print(f"target: quadfmu --help <= {HELP_TARGET:g} s (compiled): {help_new:.3f} s, "
           f"{'met' if help_new <= HELP_TARGET else 'NOT met'}")
-    print(f"target: the 1 ms simulate <= {SIMULATE_TARGET:g} of the old code's: {ratio:.2f}, "
-          f"{'met' if ratio <= SIMULATE_TARGET else 'NOT met'}")
+    print(f"target: the 1 ms simulate <= {SIMULATE_TARGET:g} of the old code's (compiled, wall): "
+          f"{ratio:.2f}, {'met' if ratio <= SIMULATE_TARGET else 'NOT met'}")
 
 
 if __name__ == "__main__":

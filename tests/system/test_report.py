@@ -210,7 +210,7 @@ def test_headline_snippet_links_the_figure_and_holds_the_ablation_table(report):
     text = (out.parent / "headline.md").read_text()
     link = re.search(r"!\[[^\]]*\]\(([^)]+)\)", text).group(1)
     assert link.endswith("figures/ablation.png")
-    assert Path(link).resolve() == (out / "figures" / "ablation.png").resolve()
+    assert (out.parent / link).resolve() == (out / "figures" / "ablation.png").resolve()  # beside the snippet
     assert "| row | RMS e_θ (mrad) |" in text and text.count("\n| ") >= len(ABLATION) + 1
 
 

@@ -101,9 +101,9 @@ def _json_safe(value: Any) -> Any:
     return value
 
 
-def headline(ctx: Context, out: Path) -> str:
-    """A snippet for the project README: the headline figure and the ablation table."""
-    base = Path.cwd()
+def headline(ctx: Context, out: Path, base: Path) -> str:
+    """A snippet for the docs (docs/results.md pastes docs/report_headline.md): the headline
+    figure and the ablation table, linked relative to ``base``, the folder the snippet goes to."""
     fig = Path(os.path.relpath(out / ctx.headline_figure, base)).as_posix()
     report = Path(os.path.relpath(out / "report.md", base)).as_posix()
     table = Doc.table_markdown(*ctx.ablation_table[1]) if ctx.ablation_table else ""
@@ -140,8 +140,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--serial", action="store_true",
                         help="run one run after another in this process (for debugging)")
     parser.add_argument("--headline", default=None, metavar="FILE",
-                        help="also write a README snippet (headline figure and ablation table), with "
-                             "links relative to the current directory")
+                        help="also write a snippet for the docs (headline figure and ablation table), "
+                             "with links relative to FILE's folder")
 
 
 def announcement(quick: bool, specs: list, out: Path) -> str:
@@ -188,7 +188,7 @@ def run(args: argparse.Namespace) -> int:
     if args.headline:
         target = Path(args.headline)
         target.parent.mkdir(parents=True, exist_ok=True)
-        target.write_text(headline(ctx, out))
+        target.write_text(headline(ctx, out, target.parent))
     print(f"wrote {out / 'report.md'}, report.html, metrics.json and {len(ctx.doc.figures)} figures "
           f"in {total:.1f} s", flush=True)
     return 0
