@@ -1,6 +1,6 @@
 """How soon the command line answers, old code and new side by side (issue 30).
 
-    .venv/bin/python benchmarks/bench_cli_start.py [--repeat N] [--base COMMIT]
+    .venv/bin/python benchmarks/bench_cli_start.py [--repeat N] [--base COMMIT] [--record]
 
 The code of ``--base`` (default: the last commit before issue 30's lazy command line) and the
 working tree's (``git stash create``: its tracked files as they are now) are unpacked with
@@ -24,6 +24,9 @@ the wall times of compiled trees.
 Prints each figure, the new/old ratios, the modules of numpy, Dask, SALib, pyarrow and
 matplotlib that each tree's ``--help`` imports, the machine's load before and after, and the
 issue's targets: ``--help`` at most 0.15 s, the 1 ms run at most half of the old code's.
+``--record`` records the figures in docs/figures.json (``cli.*``: the compiled trees' wall
+times and ratios, the CPU ratios; with the date, the machine and its load) and rewrites the
+texts that quote them (docs/performance.md, "The command's start").
 """
 
 from __future__ import annotations
@@ -104,6 +107,34 @@ def whole_process(tree: Path, args: list[str], cwd: Path, mode: str) -> tuple[fl
     return wall, after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
 
 
+IMPORTS = ("numpy", "pyarrow", "fmpy", "quadfmu.models", "importlib.metadata", "quadfmu.fmi.loader",
+           "quadfmu.fmi.standalone", "pythonfmu")
+"""What the 1 ms run's imports are shown by: each one's first import, with what it imports."""
+
+
+def import_times(tree: Path, args: list[str], cwd: Path, repeat: int) -> dict[str, float]:
+    """ms, the best of ``repeat`` runs under ``python -X importtime`` (compiled tree): each of
+    :data:`IMPORTS` (its cumulative time where it is first imported) and ``all`` (the sum over
+    the imports at the top)."""
+    best: dict[str, float] = {}
+    for _ in range(repeat):
+        done = subprocess.run([sys.executable, "-X", "importtime", "-c", CONSOLE_SCRIPT, *args],
+                              env=environment(tree, "compiled"), cwd=cwd, check=True, capture_output=True,
+                              text=True)
+        got = {"all": 0.0}
+        for line in done.stderr.splitlines():
+            parts = line.split("|")
+            if not line.startswith("import time:") or len(parts) != 3 or not parts[1].strip().isdigit():
+                continue
+            cumulative, name = int(parts[1]) / 1000.0, parts[2]
+            if len(name) - len(name.lstrip()) == 1:
+                got["all"] += cumulative
+            got.setdefault(name.strip(), cumulative)
+        for key in ("all", *IMPORTS):
+            best[key] = min(best.get(key, math.inf), got.get(key, 0.0))
+    return best
+
+
 def heavy_of_help(tree: Path, cwd: Path) -> str:
     return subprocess.run([sys.executable, "-c", HEAVY_OF_HELP], env=environment(tree), cwd=cwd, check=True,
                           capture_output=True, text=True).stdout.strip() or "none"
@@ -118,6 +149,8 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=7,
                         help="timings of each command per tree and mode (the best kept)")
     parser.add_argument("--base", default=BASE, help="the old code's commit")
+    parser.add_argument("--record", action="store_true",
+                        help="record the figures in docs/figures.json and rewrite the texts quoting them")
     args = parser.parse_args()
     if args.repeat < 1:
         parser.error(f"--repeat {args.repeat}: at least 1")
@@ -150,6 +183,8 @@ def main() -> None:
                         wall, cpu = whole_process(trees[label], argv(label), runs[label], mode)
                         w, c = best[mode, label, name]
                         best[mode, label, name] = (min(w, wall), min(c, cpu))
+        imports = import_times(trees["new"], commands["quadfmu simulate, 1 ms"]("new"), runs["new"],
+                               args.repeat)
     finally:
         shutil.rmtree(work, ignore_errors=True)
     print(f"machine load: before {_load(load_before)}, after {_load(os.getloadavg())}; "
@@ -161,6 +196,9 @@ def main() -> None:
             print(f"  {name}: wall old {wo:.3f} s, new {wn:.3f} s, new/old {wn / wo:.2f}; "
                   f"CPU old {co:.3f} s, new {cn:.3f} s, new/old {cn / co:.2f}")
     print(f"heavy modules imported by --help: old: {heavy['old']}; new: {heavy['new']}")
+    print("the new 1 ms simulate's imports (python -X importtime, compiled, best of the runs, ms; each "
+          "where first imported, with what it imports): "
+          + ", ".join(f"{k} {v:.0f}" for k, v in imports.items()))
     help_new = best["compiled", "new", "quadfmu --help"][0]
     sim = "quadfmu simulate, 1 ms"
     ratio = best["compiled", "new", sim][0] / best["compiled", "old", sim][0]
@@ -168,6 +206,27 @@ def main() -> None:
           f"{'met' if help_new <= HELP_TARGET else 'NOT met'}")
     print(f"target: the 1 ms simulate <= {SIMULATE_TARGET:g} of the old code's (compiled, wall): "
           f"{ratio:.2f}, {'met' if ratio <= SIMULATE_TARGET else 'NOT met'}")
+    if args.record:
+        from figures import record
+
+        record(figures_of(best, imports, os.getloadavg()), "benchmarks/bench_cli_start.py")
+
+
+def figures_of(best: dict, imports: dict[str, float], load) -> dict[str, tuple[float, str, str]]:
+    """docs/figures.json's ``cli.*`` entries from the best timings (compiled trees) and the new
+    1 ms run's imports."""
+    out = {"cli.load": (load[0], _load(load), "load average")}
+    out.update({f"cli.import.{k}": (v, f"{v:.0f} ms", "ms") for k, v in imports.items()})
+    for key, name in (("help", "quadfmu --help"), ("simulate", "quadfmu simulate, 1 ms")):
+        (wo, co), (wn, cn) = best["compiled", "old", name], best["compiled", "new", name]
+        out[f"cli.{key}.old"] = (wo, f"{wo:.3f} s", "s")
+        out[f"cli.{key}.new"] = (wn, f"{wn:.3f} s", "s")
+        out[f"cli.{key}.wall_ratio"] = (wn / wo, f"{wn / wo:.2f}", "new/old")
+        out[f"cli.{key}.cpu_ratio"] = (cn / co, f"{cn / co:.2f}", "new/old")
+        (wo, co), (wn, cn) = best["no byte code", "old", name], best["no byte code", "new", name]
+        out[f"cli.{key}.uncompiled_wall_ratio"] = (wn / wo, f"{wn / wo:.2f}", "new/old")
+        out[f"cli.{key}.uncompiled_cpu_ratio"] = (cn / co, f"{cn / co:.2f}", "new/old")
+    return out
 
 
 if __name__ == "__main__":

@@ -37,8 +37,8 @@ MARKER = re.compile(r"<!--fig ([\w.-]+)-->(.*?)<!--/fig-->")
 
 
 def texts() -> list[Path]:
-    """The files whose markers are checked: the README and docs/*.md."""
-    return [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+    """The files whose markers are checked: the README, CONTRIBUTING.md and docs/*.md."""
+    return [ROOT / "README.md", ROOT / "CONTRIBUTING.md", *sorted((ROOT / "docs").glob("*.md"))]
 
 
 def machine() -> dict[str, object]:

@@ -6,11 +6,11 @@ The convention of the text (docs/design.md, "Commands in the docs"):
   the repository's root after the README's set-up, with the venv's programs as
   ``.venv/bin/quadfmu``, ``.venv/bin/python``, ``.venv/bin/fmpy``, ``.venv/bin/dask``; a bare
   ``quadfmu``, ``python``, ``fmpy``, ``pip``, ``pytest`` or ``dask`` is not on PATH after it;
-* the test runs each block, in the order of the text (README.md, then docs/*.md by name), in
-  one scratch copy of the working tree with the venv the suite runs in as its ``.venv``. A
-  block passes when it exits 0, the files it names after ``--output``, ``--plot``,
-  ``--output-file``, ``--output-dir``, ``--headline`` or ``-o`` exist, and it leaves no file
-  that git does not ignore and changes no tracked file;
+* the test runs each block, in the order of the text (README.md, CONTRIBUTING.md, then
+  docs/*.md by name), in one scratch copy of the working tree with the venv the suite runs in
+  as its ``.venv``. A block passes when it exits 0, the files it names after ``--output``,
+  ``--plot``, ``--output-file``, ``--output-dir``, ``--headline`` or ``-o`` exist, and it
+  leaves no file that git does not ignore and changes no tracked file;
 * ``*Slow: reason; run by the tests marked slow.*`` on the line before a block (the reader
   sees it): it runs in the test marked slow (``.ci/run`` runs ``-m slow`` after the README's
   test command);
@@ -38,7 +38,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+DOCS = [ROOT / "README.md", ROOT / "CONTRIBUTING.md", *sorted((ROOT / "docs").glob("*.md"))]
 VENV_PROGRAMS = ("quadfmu", "python", "python3", "fmpy", "pip", "pytest", "dask")
 SETUP = re.compile(r"^(python3 -m venv \.venv|\.venv/bin/pip install .*)$")
 PROMISES = ("--output", "--plot", "--output-file", "--output-dir", "--headline", "-o")
