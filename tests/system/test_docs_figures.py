@@ -37,9 +37,9 @@ def test_every_quoted_figure_is_its_source_s():
                             "the source)")
 
 
-def test_the_readme_quotes_the_report_s_time_and_counts_from_their_sources():
-    readme = (ROOT / "README.md").read_text()
-    quoted = set(figures.MARKER.findall(readme))
+def test_the_results_doc_quotes_the_report_s_time_and_counts_from_their_sources():
+    results = (ROOT / "docs" / "results.md").read_text()
+    quoted = set(figures.MARKER.findall(results))
     names = {name for name, _ in quoted}
     assert {"report.wall", "report.runs", "plan.quick_runs", "plan.full_runs"} <= names
     # one figure, one text, wherever it is quoted

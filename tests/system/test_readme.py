@@ -1,4 +1,5 @@
-"""The README's opening commands and what CI runs stay in step."""
+"""The README's opening commands and what CI runs stay in step; the report's headline is the
+committed one where the docs show it."""
 
 from __future__ import annotations
 
@@ -45,8 +46,9 @@ def test_interface_doc_is_generated_from_the_tables():
         "docs/interface.md is stale: run python build_fmus.py"
 
 
-def test_readme_shows_the_committed_reports_headline():
+def test_the_results_doc_shows_the_committed_reports_headline():
     headline = (ROOT / "docs" / "report_headline.md").read_text().strip()
-    assert headline in (ROOT / "README.md").read_text(), \
-        "README.md and docs/report_headline.md differ: paste the headline written by quadfmu report"
+    assert headline in (ROOT / "docs" / "results.md").read_text(), \
+        "docs/results.md and docs/report_headline.md differ: paste the headline written by quadfmu report"
     assert (ROOT / "docs" / "report" / "figures" / "ablation.png").is_file()
+    assert "](docs/report/figures/ablation.png)" in (ROOT / "README.md").read_text()  # the README's figure
