@@ -144,7 +144,7 @@ UNIT_BASE = {
     "1/s": {"s": -1}, "1/s2": {"s": -2}, "1/s3": {"s": -3},
     "1": {},
     # noise densities: half-integer exponents, which BaseUnit cannot carry; declared by name only
-    "rad/s/sqrt(Hz)": {}, "rad/s2/sqrt(Hz)": {}, "m/s2/sqrt(Hz)": {},
+    "rad/s/sqrt(Hz)": {}, "rad/s2/sqrt(Hz)": {}, "m/s2/sqrt(Hz)": {}, "m/s3/sqrt(Hz)": {},
 }
 """SI base-unit exponents of the units the tables use (FMI BaseUnit attributes; an empty
 entry declares the unit without a BaseUnit)."""
