@@ -2,7 +2,9 @@
 a thin adapter over :class:`quadfmu.models.controller.RobustIDC`. Signals follow docs/interface.md.
 
 At each communication point t_k it samples its inputs and holds its outputs, computed
-from them, over [t_k, t_k+1]. It has no state, so any communication step works."""
+from them, over [t_k, t_k+1]. In robust_mode 0-2 it has no state, so any communication step
+works; in robust_mode 3 its observer's state is part of the FMU state, and the observer takes
+the step from the communication points."""
 
 from __future__ import annotations
 
@@ -29,9 +31,15 @@ _PARAMETERS = {
     "zeta_psi": ("tunable", "1", "Yaw error damping ratio"),
     "T_e": ("tunable", "1", "Weight of e in T of the Lyapunov equation A^T P + P A = -T (eq. 32)"),
     "T_edot": ("tunable", "1", "Weight of e_dot in T (eq. 32)"),
-    "robust_mode": ("tunable", "", "0: no robust term; 1: switching law (eq. 33); 2: boundary layer (eq. 38)"),
+    "robust_mode": ("tunable", "", "0: no robust term; 1: switching law (eq. 33); 2: boundary layer (eq. 38); 3: observer-based (docs/design.md)"),
     "rho": ("tunable", "rad/s2", "Robust gain rho (eqs. 33, 35, 38)"),
     "epsilon": ("tunable", "1", "Boundary-layer thickness on ||z|| (eq. 38); z has the scaling of P, no unit"),
+    "epsilon_phi": ("tunable", "1", "Roll boundary layer: u_phi = rho z_phi / max(||z||, epsilon_phi); 0: epsilon"),
+    "epsilon_theta": ("tunable", "1", "Pitch boundary layer (0: epsilon)"),
+    "epsilon_psi": ("tunable", "1", "Yaw boundary layer (0: epsilon)"),
+    "observer_bandwidth": ("tunable", "rad/s", "robust_mode 3: the observer's poles, at exp(-bandwidth h)"),
+    "observer_tau_m": ("tunable", "s", "robust_mode 3: the motor time constant the observer assumes"),
+    "observer_delay_steps": ("fixed", "", "robust_mode 3: the measurement delay the observer assumes, in samples"),
     "exact_compensation": ("tunable", "", "False: M_hat = I_B, N_hat = 0 (eq. 40); true: exact M, N"),
     "tilt_compensation": ("tunable", "", "True: thrust m g / (cos phi cos theta); false: m g"),
     "external_references": ("tunable", "", "True: references, rates, accelerations and thrust from the *_cmd inputs (free flight); false: internal cubics and m g (the stand)"),
@@ -72,7 +80,7 @@ _OUTPUTS = {
     "tau_theta": ("N.m", "Commanded pitch torque"),
     "tau_psi": ("N.m", "Commanded yaw torque"),
     "thrust": ("N", "Commanded total thrust"),
-    "u_phi": ("rad/s2", "Robust term u, roll (eqs. 33/38)"),
+    "u_phi": ("rad/s2", "Robust term u, roll (eqs. 33/38; robust_mode 3: minus the disturbance estimate)"),
     "u_theta": ("rad/s2", "Robust term u, pitch"),
     "u_psi": ("rad/s2", "Robust term u, yaw"),
     "z_phi": ("1", "z = B^T P x, roll: a e + b e_dot (eq. 37)"),

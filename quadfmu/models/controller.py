@@ -12,12 +12,22 @@ The law, per sample at time t with measured Theta = [phi, theta, psi] and its ra
 * robust term from Lyapunov's second method: P solves A^T P + P A = -T (eq. 32) for the error
   system of eqs. (27)-(29), z = B^T P x (eq. 34), i.e. z_i = a_i e_i + b_i e_dot_i (eq. 37),
   and u = 0 (``robust_mode`` 0), u = rho z/||z|| (1, eq. 33) or the boundary layer of
-  eq. (38) (2): rho z/||z|| outside ||z|| < epsilon, rho z/epsilon inside;
+  eq. (38) (2): rho z/||z|| outside ||z|| < epsilon, rho z/epsilon inside. With per-axis
+  layers (``epsilon_phi/theta/psi``), u_i = rho z_i / max(||z||, epsilon_i);
+* ``robust_mode`` 3, the observer-based law: per axis an extended-state observer of the rate
+  and the lumped disturbance (:class:`RateObserver`), driven by the measured rate and the
+  acceleration the mixer commanded passed through the models of the motor lag and the
+  measurement delay; the law uses its rate (predicted over the delay) in place of the
+  measured one, subtracts its disturbance estimate and keeps the boundary layer (per axis,
+  wide) for what it misses;
 * mixer: the exact inverse of eqs. (13) and (16) from [thrust, tau_phi, tau_theta, tau_psi]
   to squared rotor speeds, each clipped to [Omega_min^2, Omega_max^2].
 
 A and T are block diagonal (one 2x2 block per axis), so P is too and each block has the
 closed form of :func:`lyapunov_2x2`.
+
+Modes 0-2 keep no state. Mode 3 keeps the observer's; a second call at the same time (the
+initialization's, then the first step's) recomputes that sample from the state before it.
 """
 
 from __future__ import annotations
@@ -51,7 +61,113 @@ OUTPUT_NAMES = (
 
 AXES = ("phi", "theta", "psi")
 
-_sqrt, _isfinite = math.sqrt, math.isfinite
+_sqrt, _isfinite, _exp = math.sqrt, math.isfinite, math.exp
+_STATE_VERSION = 1
+_SAME_TIME = 1e-9
+"""Two calls closer than 1e-9 max(1, |t|) are at the same time (the adapter's tolerance)."""
+
+
+def observer_gains(bandwidth: float, h: float) -> tuple[float, float]:
+    """(l1, l2) of :class:`RateObserver` putting both poles of its error dynamics at
+    p = exp(-bandwidth h): the error obeys e_k = (I - L C) A e_k-1 with A = [[1, h], [0, 1]],
+    C = [1, 0], whose characteristic polynomial is z^2 - (2 - l1 - l2 h) z + (1 - l1); so
+    1 - l1 = p^2 and 2 - l1 - l2 h = 2 p."""
+    p = _exp(-bandwidth * h)
+    return 1.0 - p * p, (1.0 - p) * (1.0 - p) / h
+
+
+class RateObserver:
+    """The extended-state observer of robust_mode 3, for the three axes at once.
+
+    Per axis, the law's model is theta_ddot = a + d: a, the acceleration applied, is the
+    commanded one (what the mixer let through, tau_i / I_i) after the motor lag
+    tau_m (a first-order lag, exact for a command held over the step), and d lumps
+    everything else (model errors, wind torques, gyroscopic and drag torques, a failed
+    rotor). The measured rate y_k is ``delay`` samples old, so the prediction uses the applied
+    acceleration of ``delay`` samples earlier (a delay line). At each sample, with the step h:
+
+        predict  w_p = w + h (a_old + d)
+        correct  w = w_p + l1 (y - w_p),  d = d + l2 (y - w_p)     (:func:`observer_gains`)
+
+    and the rate for the law is w predicted over the delay: w + h sum(a_j + d) over the line.
+    The state is JSON-able (:meth:`get_state`)."""
+
+    def __init__(self, bandwidth: float, tau_m: float, delay: int) -> None:
+        self.bandwidth, self.tau_m, self.delay = bandwidth, tau_m, delay
+        self._gains: tuple[float, float, float, float, float] | None = None  # h, l1, l2, decay, mean
+        self.state: tuple | None = None
+        """(t, w x3, d x3, lag output x3, commanded x3, line) after the last sample; None before."""
+        self.before: tuple | None = None
+        """The state before the last sample (a second call at its time starts from it)."""
+
+    def _constants(self, h: float) -> tuple[float, float, float, float, float]:
+        g = self._gains
+        if g is None or g[0] != h:
+            l1, l2 = observer_gains(self.bandwidth, h)
+            tau = self.tau_m
+            if tau > 0.0:
+                decay = _exp(-h / tau)
+                mean = tau / h * (1.0 - decay)  # mean over the step of the lag's free response
+            else:
+                decay = mean = 0.0
+            g = self._gains = (h, l1, l2, decay, mean)
+        return g
+
+    def update(self, t: float, y: tuple[float, float, float]) -> tuple[float, ...]:
+        """The sample at t with the measured rates ``y``: returns (w x3 predicted to now, d x3)."""
+        state = self.state
+        if state is not None and abs(t - state[0]) <= _SAME_TIME * max(1.0, abs(t)):
+            state = self.before  # this sample again: from the state before it
+        if state is None:  # the first sample: the rate as measured, nothing applied yet
+            line = ((0.0, 0.0, 0.0),) * self.delay
+            new = (t, y[0], y[1], y[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, line)
+        else:
+            t0, w1, w2, w3, d1, d2, d3, a1, a2, a3, c1, c2, c3, line = state
+            h, l1, l2, decay, mean = self._constants(t - t0)
+            # the lag over [t0, t] with the command c held: its mean and its end value
+            m1, m2, m3 = c1 + (a1 - c1) * mean, c2 + (a2 - c2) * mean, c3 + (a3 - c3) * mean
+            a1, a2, a3 = c1 + (a1 - c1) * decay, c2 + (a2 - c2) * decay, c3 + (a3 - c3) * decay
+            if line:
+                o1, o2, o3 = line[0]
+                line = line[1:] + ((m1, m2, m3),)
+            else:
+                o1, o2, o3 = m1, m2, m3
+            p1, p2, p3 = w1 + h * (o1 + d1), w2 + h * (o2 + d2), w3 + h * (o3 + d3)
+            r1, r2, r3 = y[0] - p1, y[1] - p2, y[2] - p3
+            new = (t, p1 + l1 * r1, p2 + l1 * r2, p3 + l1 * r3, d1 + l2 * r1, d2 + l2 * r2,
+                   d3 + l2 * r3, a1, a2, a3, c1, c2, c3, line)
+        self.before, self.state = state, new
+        _, w1, w2, w3, d1, d2, d3 = new[:7]
+        if new[13]:
+            h = self._gains[0] if self._gains is not None else 0.0
+            for o1, o2, o3 in new[13]:
+                w1, w2, w3 = w1 + h * (o1 + d1), w2 + h * (o2 + d2), w3 + h * (o3 + d3)
+        return w1, w2, w3, d1, d2, d3
+
+    def lead(self) -> float:
+        """The time the measurements are behind by (``delay`` steps of the last step)."""
+        return self.delay * self._gains[0] if self._gains is not None else 0.0
+
+    def command(self, c: tuple[float, float, float]) -> None:
+        """The acceleration commanded at the last sample, held until the next."""
+        st = self.state
+        self.state = st[:10] + (c[0], c[1], c[2], st[13])
+
+    def get_state(self) -> list:
+        def dump(st):
+            return None if st is None else list(st[:13]) + [[list(r) for r in st[13]]]
+        return [dump(self.state), dump(self.before)]
+
+    def set_state(self, state) -> None:
+        def load(st):
+            if st is None:
+                return None
+            if len(st) != 14 or len(st[13]) != self.delay:
+                raise ValueError(f"observer state of {len(st)} entries and a line of "
+                                 f"{len(st[13]) if len(st) == 14 else '?'}, expected 14 and {self.delay}")
+            return tuple(float(v) for v in st[:13]) + (tuple(tuple(float(v) for v in r) for r in st[13]),)
+        now, before = state
+        self.state, self.before = load(now), load(before)
 
 
 def lyapunov_2x2(kp: float, kd: float, t_e: float, t_edot: float) -> tuple[float, float, float]:
@@ -134,7 +250,8 @@ def mix(thrust: float, tau_phi: float, tau_theta: float, tau_psi: float, d: floa
 
 
 class RobustIDC:
-    """The controller: no internal state beyond its parameters (it is memoryless in time)."""
+    """The controller: memoryless in time in robust_mode 0-2; in mode 3 the state of its
+    observer (:meth:`get_state`)."""
 
     def __init__(self, params: ControllerParams | None = None) -> None:
         self.params = params if params is not None else ControllerParams()
@@ -152,6 +269,25 @@ class RobustIDC:
         self._mixer = (p.b, p.k, p.d * p.b, p.Omega_min * p.Omega_min, p.Omega_max * p.Omega_max)
         self._switches = (p.external_references, p.tilt_compensation, p.robust_mode, p.rho, p.epsilon,
                           p.exact_compensation, p.Ix, p.Iy, p.Iz)
+        layers = (p.epsilon_phi, p.epsilon_theta, p.epsilon_psi)
+        self._per_axis = p.robust_mode == 3 or any(layers)
+        """Per-axis layers: u_i = rho z_i / max(||z||, epsilon_i); else the single epsilon."""
+        self.epsilons = tuple(e if e > 0.0 else p.epsilon for e in layers)
+        self.observer = RateObserver(p.observer_bandwidth, p.observer_tau_m, p.observer_delay_steps)
+
+    def get_state(self) -> list:
+        """The observer's state (robust_mode 3; unused otherwise), JSON-able."""
+        return [_STATE_VERSION, self.observer.get_state()]
+
+    def set_state(self, state) -> None:
+        """Restore what :meth:`get_state` returned (possibly through JSON)."""
+        try:
+            version, observer = state
+            if version != _STATE_VERSION:
+                raise ValueError(f"state version {version!r}, expected {_STATE_VERSION}")
+            self.observer.set_state(observer)
+        except (TypeError, ValueError) as err:
+            raise InputError(f"malformed controller state: {err}") from None
 
     def sliding_coefficients(self) -> dict[str, float]:
         """a_phi, a_theta, a_psi, b_phi, b_theta, b_psi of eq. (37)."""
@@ -213,6 +349,11 @@ class RobustIDC:
             thrust = self.hover_thrust
             if tilt:
                 thrust /= max(math.cos(phi) * math.cos(theta), 0.5)
+        if mode == 3:  # the observer's rates, predicted over the delay, and its disturbances
+            phi_dot, theta_dot, psi_dot, dhx, dhy, dhz = self.observer.update(
+                t, (phi_dot, theta_dot, psi_dot))
+            lead = self.observer.lead()
+            phi, theta, psi = phi + lead * phi_dot, theta + lead * theta_dot, psi + lead * psi_dot
         ax, bx, kdx, kpx, ay, by, kdy, kpy, az, bz, kdz, kpz = self._gains
         ex, ey, ez = rx - phi, ry - theta, rz - psi
         dex, dey, dez = drx - phi_dot, dry - theta_dot, drz - psi_dot
@@ -222,9 +363,16 @@ class RobustIDC:
         znorm = _sqrt(zx * zx + zy * zy + zz * zz)
         if mode == 0 or znorm == 0.0:
             ux = uy = uz = 0.0
+        elif self._per_axis and mode != 1:
+            epx, epy, epz = self.epsilons
+            ux = (rho / (epx if znorm < epx else znorm)) * zx
+            uy = (rho / (epy if znorm < epy else znorm)) * zy
+            uz = (rho / (epz if znorm < epz else znorm)) * zz
         else:
             scale = rho / (epsilon if (mode == 2 and znorm < epsilon) else znorm)
             ux, uy, uz = scale * zx, scale * zy, scale * zz
+        if mode == 3:
+            ux, uy, uz = ux - dhx, uy - dhy, uz - dhz
         vx = ddrx + kdx * dex + kpx * ex + ux
         vy = ddry + kdy * dey + kpy * ey + uy
         vz = ddrz + kdz * dez + kpz * ez + uz
@@ -266,6 +414,9 @@ class RobustIDC:
         elif s4 >= hi:
             s4 = hi
             n_sat += 1
+        if mode == 3:  # what the mixer let through, as accelerations: the observer's input
+            self.observer.command((db * (s2 - s4) / ix, db * (s1 - s3) / iy,
+                                   k * (s1 + s3 - s2 - s4) / iz))
         return (_sqrt(s1), _sqrt(s2), _sqrt(s3), _sqrt(s4), rx, ry, rz, drx, dry, drz, ex, ey, ez,
                 dex, dey, dez, tau_x, tau_y, tau_z, thrust, ux, uy, uz, zx, zy, zz, znorm,
                 float(n_sat))

@@ -192,11 +192,27 @@ class ControllerParams:
     T_edot: float = 1.0
     """Weight of e_dot_i in T (-)."""
     robust_mode: int = 2
-    """0: no robust term (u = 0); 1: switching law, eq. (33); 2: boundary layer, eq. (38)."""
+    """0: no robust term (u = 0); 1: switching law, eq. (33); 2: boundary layer, eq. (38);
+    3: observer-based, the boundary layer on the observer's rates with its disturbance estimate
+    subtracted (docs/design.md, "The observer-based law")."""
     rho: float = 20.0
     """Gain of the robust term (rad/s^2). Eq. (35) bounds it from below; see docs/design.md."""
     epsilon: float = 0.002
     """Boundary-layer thickness on ||z|| (rad/s), eq. (38)."""
+    epsilon_phi: float = 0.0
+    """Boundary layer of the roll axis: u_phi = rho z_phi / max(||z||, epsilon_phi); 0 (the
+    default, and for all three): the single ``epsilon`` of eq. (38)."""
+    epsilon_theta: float = 0.0
+    """Boundary layer of the pitch axis (0: ``epsilon``)."""
+    epsilon_psi: float = 0.0
+    """Boundary layer of the yaw axis (0: ``epsilon``)."""
+    observer_bandwidth: float = 15.0
+    """robust_mode 3: both poles of each axis's extended-state observer at -observer_bandwidth
+    (rad/s), z = exp(-observer_bandwidth h) at the step h (docs/design.md)."""
+    observer_tau_m: float = 0.05
+    """robust_mode 3: the motor time constant the observer assumes (s); 0: no lag."""
+    observer_delay_steps: int = 1
+    """robust_mode 3: the measurement delay the observer assumes, in samples of the law."""
     exact_compensation: bool = False
     """False: M_hat = I_B, N_hat = 0 (eq. 40, the seed's design). True: M_hat = I_B T_omega,
     N_hat = I_B T_omega_dot Theta_dot + omega x I_B omega, from the estimates above."""
@@ -244,11 +260,20 @@ class ControllerParams:
             if getattr(self, name) <= 0.0:
                 raise ParameterError(
                     f"controller parameter {name} must be > 0, got {getattr(self, name)!r}")
-        if self.rho < 0.0:
-            raise ParameterError(f"controller parameter rho must be >= 0, got {self.rho!r}")
-        if self.robust_mode not in (0, 1, 2):
+        for name in ("rho", "epsilon_phi", "epsilon_theta", "epsilon_psi", "observer_tau_m"):
+            if getattr(self, name) < 0.0:
+                raise ParameterError(
+                    f"controller parameter {name} must be >= 0, got {getattr(self, name)!r}")
+        if self.robust_mode not in (0, 1, 2, 3):
             raise ParameterError(
-                f"controller parameter robust_mode must be 0, 1 or 2, got {self.robust_mode!r}")
+                f"controller parameter robust_mode must be 0, 1, 2 or 3, got {self.robust_mode!r}")
+        if self.observer_bandwidth <= 0.0:
+            raise ParameterError(f"controller parameter observer_bandwidth must be > 0, got "
+                                 f"{self.observer_bandwidth!r}")
+        d = self.observer_delay_steps
+        if isinstance(d, bool) or not isinstance(d, int) or not 0 <= d <= 1000:
+            raise ParameterError(
+                f"controller parameter observer_delay_steps must be an int in 0-1000, got {d!r}")
         if not 0.0 <= self.Omega_min < self.Omega_max:
             raise ParameterError(
                 f"controller parameters need 0 <= Omega_min < Omega_max, got "

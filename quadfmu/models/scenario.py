@@ -32,6 +32,28 @@ MOTOR_OVERRIDES: dict[str, Any] = {
 constant of the 4.5 kg class (docs/design.md, "Motors") and the speed limit of the mixer.
 The sensors' own defaults are the MPU-6000 class (quadfmu/models/sensors.py)."""
 
+OBSERVER_LAW: dict[str, Any] = {
+    "controller.robust_mode": 3,
+    "controller.epsilon_phi": 0.02,
+    "controller.epsilon_theta": 0.02,
+    "controller.epsilon_psi": 0.5,
+    "controller.omega_psi": 3.0,
+}
+"""The observer-based robust IDC (robust_mode 3, docs/design.md "The observer-based law"):
+the observer at its defaults (15 rad/s, tau_m 50 ms, one step of delay), per-axis layers wide
+enough for the gyro noise (the yaw's widest: its mixer needs 9.7 times the rotor speed per
+rad/s^2 of the pitch's) and a slower yaw error (3 rad/s), whose sampled loop keeps its damping
+with tau_m up to 200 ms."""
+
+DATASHEET_SENSORS: dict[str, Any] = {
+    "sensors.dlpf_cfg": 0,
+    "sensors.mahony_kp": 0.1,
+}
+"""The sensors as the MPU-6000's datasheet gives them (its densities one-sided, through its
+widest DLPF: :data:`quadfmu.models.sensors.DATASHEET_OVERRIDES`), with the Mahony filter's
+crossover at 0.1 rad/s: in flight the accelerometer sees the thrust axis, and a slower pull
+towards it keeps the tilt estimate through the square's accelerations."""
+
 STOP_TIME = 10.0
 """Length of the default scenario (s)."""
 STEP = 1e-3

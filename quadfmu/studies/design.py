@@ -147,3 +147,136 @@ def motor_lag_limit(scenario: Scenario | None = None, axis: str = "theta",
     inertia, drag = {"phi": (pp.Ix, pp.Kmx), "theta": (pp.Iy, pp.Kmy), "psi": (pp.Iz, pp.Kmz)}[axis]
     gain = cp.rho / cp.epsilon if robust and cp.robust_mode == 2 else 0.0
     return (g.kd + drag / inertia + gain * g.b) / (g.kp + gain * g.a)
+
+
+@dataclass(frozen=True)
+class LoopModes:
+    """The modes of one axis's sampled loop (:func:`sampled_loop`)."""
+
+    radius: float
+    """Spectral radius of the closed loop's transition matrix: < 1 is stable."""
+    frequency: float
+    """Frequency (Hz) of the least-damped oscillatory mode (0 if no mode oscillates)."""
+    damping: float
+    """Damping ratio of that mode, from s = ln(z)/h: negative is unstable."""
+    eigenvalues: tuple[complex, ...]
+
+    def as_dict(self) -> dict[str, float]:
+        return {"radius": self.radius, "frequency": self.frequency, "damping": self.damping}
+
+
+def _zoh(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact discretisation of x' = A x + B u with u held over h."""
+    from scipy.linalg import expm
+    n = a.shape[0]
+    m = np.zeros((n + 1, n + 1))
+    m[:n, :n], m[:n, n] = a, b
+    e = expm(m * h)
+    return e[:n, :n], e[:n, n]
+
+
+def sampled_loop(scenario: Scenario | None = None, axis: str = "theta", step: float = 1e-3,
+                 tau_m: float | None = None, sensor_delay: int | None = None,
+                 algorithm: str = "gauss-seidel", dlpf_pole: float | None = None) -> LoopModes:
+    """The linearised loop of one axis about hover, sampled at ``step``, inside the boundary
+    layer: the plant I theta'' = torque - K_m theta' with its motor lag ``tau_m`` (default: the
+    scenario's plant), the measurements through the sensors' first-order DLPF model
+    (``dlpf_pole``, default from the scenario's sensors; 0: none) and ``sensor_delay`` whole
+    steps (default: the scenario's ``delay_steps`` plus the DLPF's whole samples), and the law of
+    the scenario's controller: u = 0 (robust_mode 0), the linear layer (rho/epsilon_i) z
+    (1 and 2; mode 1 is taken inside its layer as 2) or the observer-based law (3). Under
+    ``"jacobi"`` the law reads the sensors a step late and the plant reads the law a step late,
+    as a Jacobi master gives them.
+
+    Rotor limits, the noise and the Euler-angle coupling are left out: the loop is linear, and
+    its transition matrix is built column by column by stepping the loop from each unit state.
+    Returns the spectral radius and the least-damped mode (docs/design.md, "Sampled-data
+    analysis")."""
+    from quadfmu.models.controller import observer_gains
+    from quadfmu.models.sensors import MPU6000_DLPF, dlpf_design
+
+    sc = scenario if scenario is not None else Scenario()
+    cp, pp = sc.controller, sc.plant
+    if algorithm not in ("gauss-seidel", "jacobi"):
+        raise ValueError(f"algorithm must be 'gauss-seidel' or 'jacobi', got {algorithm!r}")
+    if axis not in AXES:
+        raise ValueError(f"axis must be one of {', '.join(AXES)}, got {axis!r}")
+    i = AXES.index(axis)
+    g = axis_gains(cp)[i]
+    inertia = (pp.Ix, pp.Iy, pp.Iz)[i]
+    km = (pp.Kmx, pp.Kmy, pp.Kmz)[i] / inertia
+    tau = pp.tau_m if tau_m is None else tau_m
+    sens = sc.sensors
+    if dlpf_pole is None or sensor_delay is None:
+        extra, pole = 0, 0.0
+        if sens is not None and sens.dlpf_cfg >= 0:
+            pole, extra, _ = dlpf_design(*MPU6000_DLPF[sens.dlpf_cfg][1], sens.sample_rate)
+        if dlpf_pole is None:
+            dlpf_pole = pole
+        if sensor_delay is None:
+            sensor_delay = (sens.delay_steps if sens is not None else 0) + extra
+    ds = sensor_delay + (1 if algorithm == "jacobi" else 0)
+    da = 1 if algorithm == "jacobi" else 0
+    h = step
+    mode = cp.robust_mode
+    eps = (cp.epsilon_phi, cp.epsilon_theta, cp.epsilon_psi)[i] or cp.epsilon
+    if mode in (1, 2) and not any((cp.epsilon_phi, cp.epsilon_theta, cp.epsilon_psi)):
+        eps = cp.epsilon
+    layer = 0.0 if mode == 0 else cp.rho / eps
+    if tau > 0.0:
+        phi_p, gam_p = _zoh(np.array([[0.0, 1.0, 0.0], [0.0, -km, 1.0], [0.0, 0.0, -1.0 / tau]]),
+                            np.array([0.0, 0.0, 1.0 / tau]), h)
+    else:
+        phi2, gam2 = _zoh(np.array([[0.0, 1.0], [0.0, -km]]), np.array([0.0, 1.0]), h)
+        phi_p, gam_p = np.zeros((3, 3)), np.zeros(3)
+        phi_p[:2, :2], gam_p[:2] = phi2, gam2
+    do = cp.observer_delay_steps
+    l1, l2 = observer_gains(cp.observer_bandwidth, h)
+    tm = cp.observer_tau_m
+    decay = np.exp(-h / tm) if tm > 0.0 else 0.0
+    mean = tm / h * (1.0 - decay) if tm > 0.0 else 0.0
+    # the state: plant (3), DLPF (2), sensor line (2 ds), actuator line (da), and in mode 3
+    # the observer: rate, disturbance, lag output, held command, its line (do)
+    n_obs = 4 + do if mode == 3 else 0
+    n = 3 + 2 + 2 * ds + da + n_obs
+
+    def advance(x: np.ndarray) -> np.ndarray:
+        plant, filt = x[:3], x[3:5]
+        line = x[5:5 + 2 * ds].reshape(ds, 2)
+        act = x[5 + 2 * ds:5 + 2 * ds + da]
+        obs = x[5 + 2 * ds + da:]
+        f = dlpf_pole * filt + (1.0 - dlpf_pole) * plant[:2]
+        meas = line[0] if ds else f
+        new_line = np.vstack([line[1:], f]) if ds else line
+        new_obs = obs
+        if mode == 3:
+            w, d, a_m, c = obs[:4]
+            oline = obs[4:]
+            m_avg = c + (a_m - c) * mean
+            a_m = c + (a_m - c) * decay
+            old = oline[0] if do else m_avg
+            oline = np.concatenate([oline[1:], [m_avg]]) if do else oline
+            pred = w + h * (old + d)
+            r = meas[1] - pred
+            w, d = pred + l1 * r, d + l2 * r
+            rate = w + h * float(np.sum(oline + d)) if do else w
+            angle = meas[0] + do * h * rate
+            v = -g.kp * angle - g.kd * rate - layer * (g.a * angle + g.b * rate) - d
+            new_obs = np.concatenate([[w, d, a_m, v], oline])
+        else:
+            v = -(g.kp + layer * g.a) * meas[0] - (g.kd + layer * g.b) * meas[1]
+        applied = act[0] if da else v
+        new_act = np.concatenate([act[1:], [v]]) if da else act
+        return np.concatenate([phi_p @ plant + gam_p * applied, f, new_line.ravel(), new_act, new_obs])
+
+    mat = np.column_stack([advance(col) for col in np.eye(n)])
+    z = np.linalg.eigvals(mat)
+    radius = float(np.max(np.abs(z)))
+    osc = [(complex(v)) for v in z if abs(v.imag) > 1e-12 and abs(v) > 1e-12]
+    frequency, damping = 0.0, 1.0
+    for v in osc:
+        s = np.log(v) / h
+        zeta = float(-s.real / abs(s))
+        if zeta < damping:
+            damping, frequency = zeta, float(abs(s.imag) / (2.0 * np.pi))
+    return LoopModes(radius, frequency, damping, tuple(complex(v) for v in z))

@@ -192,8 +192,105 @@ def test_non_finite_measurement_is_refused_by_name():
         RobustIDC().compute(0.0, 0.0, 0.0, 0.0, 0.0, math.nan, 0.0)
 
 
-@pytest.mark.parametrize(("name", "value"), [("robust_mode", 3), ("epsilon", 0.0), ("rho", -1.0),
+@pytest.mark.parametrize(("name", "value"), [("robust_mode", 4), ("epsilon", 0.0), ("rho", -1.0),
                                              ("Omega_max", -5.0), ("theta_t1", 0.5)])
 def test_bad_controller_parameters_are_refused_by_name(name, value):
     with pytest.raises(ParameterError, match=name):
         ControllerParams(**{name: value})
+
+
+def _measurements(rng: np.random.Generator) -> tuple[float, ...]:
+    return tuple(float(v) for v in rng.normal(0.0, [0.01, 0.02, 0.01, 0.05, 0.05, 0.05]))
+
+
+@pytest.mark.parametrize("eps", [0.002, 0.01])
+def test_per_axis_layers_with_equal_values_are_the_single_epsilon_bit_for_bit(eps):
+    single = RobustIDC(ControllerParams(epsilon=eps))
+    per_axis = RobustIDC(ControllerParams(epsilon=0.5, epsilon_phi=eps, epsilon_theta=eps,
+                                          epsilon_psi=eps))
+    assert per_axis._per_axis and not single._per_axis  # the two code paths
+    rng = np.random.default_rng(3)
+    inside = outside = 0
+    for k in range(2000):
+        y = tuple((0.001, 1.0, 10.0)[k % 3] * v for v in _measurements(rng))
+        t = 5.0 + k * 1e-3  # the references are constant: z is the measurements' alone
+        y = (y[0], y[1] + 0.5, *y[2:])
+        a, b = single.compute(t, *y), per_axis.compute(t, *y)
+        assert a == b
+        inside += a[OUT["z_norm"]] < eps
+        outside += a[OUT["z_norm"]] >= eps
+    assert inside > 100 and outside > 100
+
+
+def test_per_axis_layers_scale_each_axis_by_its_own_epsilon():
+    p = ControllerParams(epsilon_phi=0.002, epsilon_theta=0.002, epsilon_psi=0.05)
+    y = dict(zip(OUTPUT_NAMES, RobustIDC(p).compute(0.0, 1e-5, 1e-5, 1e-5, 0.0, 0.0, 0.0)))
+    assert y["z_norm"] < 0.002
+    assert y["u_theta"] == pytest.approx(20.0 / 0.002 * y["z_theta"])
+    assert y["u_psi"] == pytest.approx(20.0 / 0.05 * y["z_psi"])
+
+
+def test_observer_gains_put_both_poles_at_exp_minus_bandwidth_h():
+    from quadfmu.models.controller import observer_gains
+    for bandwidth, h in ((15.0, 1e-3), (200.0, 2e-3), (3.0, 0.01)):
+        l1, l2 = observer_gains(bandwidth, h)
+        a = np.array([[1.0, h], [0.0, 1.0]])
+        lc = np.array([[l1, 0.0], [l2, 0.0]])
+        z = np.linalg.eigvals((np.eye(2) - lc) @ a)
+        np.testing.assert_allclose(z, [math.exp(-bandwidth * h)] * 2, rtol=0, atol=1e-6)
+
+
+def test_observer_converges_to_a_constant_disturbance_through_the_lag_and_delay():
+    from quadfmu.models.controller import RateObserver
+    h, tau, delay, d = 1e-3, 0.05, 2, 0.565  # the stand's 0.1 N.m pitch step on I_y = 0.177
+    obs = RateObserver(15.0, tau, delay)
+    rate, applied, history = 0.0, 0.0, [0.0] * (delay + 1)
+    decay = math.exp(-h / tau)
+    for k in range(3000):
+        c = 0.3 * math.sin(2.0 * k * h)  # a commanded acceleration the observer is told of
+        w_now, _, _, d1, _, _ = obs.update(k * h, (history[0], 0.0, 0.0))
+        obs.command((c, 0.0, 0.0))
+        # the plant: rate' = lag(c) + d, exact over the step (the lag's mean over the step)
+        mean_applied = c + (applied - c) * tau / h * (1.0 - decay)
+        rate += h * (mean_applied + d)
+        applied = c + (applied - c) * decay
+        history = history[1:] + [rate]
+    assert d1 == pytest.approx(d, rel=1e-6)
+    # the rate predicted over the delay is the plant's rate now, not the measured one
+    assert w_now == pytest.approx(history[-2], rel=1e-6)
+    assert abs(history[0] - history[-2]) > 1e-4
+
+
+def test_observer_law_repeats_a_sample_at_the_same_time_and_round_trips_its_state():
+    import json
+    p = ControllerParams(robust_mode=3, epsilon_phi=0.02, epsilon_theta=0.02, epsilon_psi=0.5)
+    a, b, c = RobustIDC(p), RobustIDC(p), RobustIDC(p)
+    rng = np.random.default_rng(5)
+    ys = [_measurements(rng) for _ in range(400)]
+    a.compute(0.0, *(0.0,) * 6)  # initialization with other inputs, then the first step
+    first = a.compute(0.0, *ys[0])
+    assert first == b.compute(0.0, *ys[0])
+    for k in range(1, 200):
+        assert a.compute(k * 1e-3, *ys[k]) == b.compute(k * 1e-3, *ys[k])
+    c.set_state(json.loads(json.dumps(a.get_state())))
+    for k in range(200, 400):
+        y = a.compute(k * 1e-3, *ys[k])
+        assert y == c.compute(k * 1e-3, *ys[k])
+    assert y != RobustIDC(ControllerParams()).compute(399e-3, *ys[399])
+
+
+def test_observer_law_removes_the_steady_error_of_a_constant_disturbance():
+    # pitch only, I_y theta'' = tau + I_y d, held at its final reference 0.5 rad (t > 4 s)
+    h, d = 1e-3, 2.0
+    errors = {}
+    for mode in (2, 3):
+        ctrl = RobustIDC(ControllerParams(robust_mode=mode, observer_delay_steps=0, observer_tau_m=0.0,
+                                          epsilon_theta=0.02 if mode == 3 else 0.0))
+        theta, rate = 0.5, 0.0
+        for k in range(40000):  # mode 2's slow pole is P/D = 151/615 1/s
+            y = dict(zip(OUTPUT_NAMES, ctrl.compute(5.0 + k * h, 0.0, theta, 0.0, 0.0, rate, 0.0)))
+            acc = y["tau_theta"] / 0.177 + d
+            theta, rate = theta + h * rate + 0.5 * h * h * acc, rate + h * acc
+        errors[mode] = 0.5 - theta
+    assert errors[2] == pytest.approx(-d / (49.0 + 20.0 / 0.002 / 98.0), rel=0.02)  # K_p + rho a / eps
+    assert abs(errors[3]) < 1e-6

@@ -141,7 +141,7 @@ def test_datasheet_gyro_noise_is_the_one_sided_density_over_the_dlpf_bandwidth(c
 
 
 def test_dlpf_design_matches_the_documented_bandwidth_and_delay():
-    for cfg, ((acc_b, acc_d), (gyr_b, gyr_d)) in MPU6000_DLPF.items():
+    for (acc_b, acc_d), (gyr_b, gyr_d) in MPU6000_DLPF.values():
         for bandwidth, delay in ((acc_b, acc_d), (gyr_b, gyr_d)):
             a, n, ratio = dlpf_design(bandwidth, delay, 1000.0)
             assert 500.0 * ratio**2 == pytest.approx(bandwidth)  # noise-equivalent bandwidth
