@@ -1,6 +1,6 @@
 """Issue 28's targets for the observer-based robust IDC, measured and printed (not a timed test).
 
-    python benchmarks/robust_targets.py [--seeds N] [--json PATH]
+    python benchmarks/robust_targets.py [--seeds N] [--json PATH] [--record]
 
 Runs the direct engine (which the master reproduces bit for bit) on the sensed stand with the
 MPU-6000 as its datasheet gives it (:data:`quadfmu.models.scenario.DATASHEET_SENSORS`) and
@@ -17,6 +17,8 @@ the plant's motors at tau_m = 50 ms, over ``--seeds`` noise seeds (default 8), f
 Each target prints its worst case over the seeds and PASS or FAIL, and the sampled-data
 analysis (:func:`quadfmu.studies.design.sampled_loop`) prints the damping it predicts for the
 same cases: a case the analysis calls unstable must be one the runs show diverging.
+``--record`` writes the figures to docs/figures.json (``robust.*``), which docs/design.md quotes
+(benchmarks/figures.py).
 """
 
 from __future__ import annotations
@@ -72,6 +74,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=8, help="noise seeds per case (default 8)")
     ap.add_argument("--json", type=Path, help="also write the figures to this JSON file")
+    ap.add_argument("--record", action="store_true",
+                    help="record the figures in docs/figures.json and rewrite the texts quoting them")
     args = ap.parse_args(argv)
     if args.seeds < 1:
         ap.error("--seeds must be >= 1")
@@ -128,7 +132,8 @@ def main(argv: list[str] | None = None) -> int:
     ratio = flight_new.rms_horizontal_error / flight_ideal.rms_horizontal_error
     flight_ok = ratio <= FLIGHT_RATIO
     ok &= flight_ok
-    print(f"free flight, the square's RMS horizontal error: ideal loop {flight_ideal.rms_horizontal_error:.4f} m, "
+    print("free flight, the square's RMS horizontal error: ideal loop "
+          f"{flight_ideal.rms_horizontal_error:.4f} m, "
           f"new law with sensors and motors {flight_new.rms_horizontal_error:.4f} m (ratio {ratio:.3f}, "
           f"target <= {FLIGHT_RATIO}), seed law with them {flight_seed.rms_horizontal_error:.4f} m"
           f"  {'PASS' if flight_ok else 'FAIL'}")
@@ -138,7 +143,44 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nall targets {'met' if ok else 'NOT met'} ({time.perf_counter() - start:.0f} s)")
     if args.json is not None:
         args.json.write_text(json.dumps(figures, indent=1) + "\n")
+    if args.record:
+        _record(figures)
     return 0 if ok else 1
+
+
+KEYS = {"new law, Gauss-Seidel": "gs", "new law, Jacobi": "jacobi", "new law, plant tau_m 20 ms": "tau20",
+        "new law, plant tau_m 100 ms": "tau100", "new law, plant tau_m 200 ms": "tau200",
+        "new law, plant tau_m 200 ms, Jacobi": "tau200_jacobi", "seed law, Gauss-Seidel": "seed_gs",
+        "seed law, Jacobi": "seed_jacobi"}
+
+
+def _record(figures: dict) -> None:
+    """docs/figures.json: ``robust.<case>.<metric>`` (worst over the seeds) and the rest."""
+    from figures import record
+
+    out: dict[str, tuple[float, str, str]] = {
+        "robust.seeds": (figures["seeds"], str(figures["seeds"]), "seeds"),
+        "robust.ideal_chattering": (figures["ideal_chattering"], f"{figures['ideal_chattering']:.1f}",
+                                    "rad/s per s"),
+        "robust.fault.new": (figures["fault"]["new"], f"{figures['fault']['new']:.2f} mrad", "mrad"),
+        "robust.fault.seed": (figures["fault"]["seed"], f"{figures['fault']['seed']:.1f} mrad", "mrad"),
+        "robust.fault.ratio": (figures["fault"]["new"] / figures["fault"]["seed"],
+                               f"{figures['fault']['new'] / figures['fault']['seed']:.3f}", "ratio"),
+    }
+    for which in ("ideal", "new", "seed"):
+        v = figures["flight"][which]
+        out[f"robust.flight.{which}"] = (v, f"{v:.4f} m", "m")
+    ratio = figures["flight"]["new"] / figures["flight"]["ideal"]
+    out["robust.flight.ratio"] = (ratio, f"{ratio:.3f}", "ratio")
+    for name, case in figures["cases"].items():
+        key = KEYS[name]
+        w = case["worst"]
+        for metric, unit in (("theta", "mrad"), ("phi", "mrad"), ("psi", "mrad")):
+            out[f"robust.{key}.{metric}"] = (w[metric], f"{w[metric]:.2f} mrad", unit)
+        out[f"robust.{key}.chattering"] = (w["chattering"], f"{w['chattering']:.0f}", "rad/s per s")
+        out[f"robust.{key}.saturated"] = (w["saturated"], f"{w['saturated']:.1f} %", "%")
+        out[f"robust.{key}.damping"] = (case["analysis_damping"], f"{case['analysis_damping']:.3f}", "1")
+    record(out, "benchmarks/robust_targets.py")
 
 
 if __name__ == "__main__":

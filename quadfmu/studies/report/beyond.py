@@ -11,7 +11,12 @@ MPU-6000-class sensors with a one-step delay and motors of tau_m = 50 ms):
   sensors), and the full plan's compensation rows;
 * epsilon and rho swept under the sensors; tau_m swept under the sensors (and, full plan,
   with u = 0 and ideal sensors, where the linear limit is a fifth of a second);
-* rotor 1 at 70 % effectiveness from 5 s, on the stand (ideal and sensed) and in flight.
+* rotor 1 at 70 % effectiveness from 5 s, on the stand (ideal and sensed) and in flight;
+* ``beyond/law/...``: which law holds (issue 28): the seed's law under Jacobi, with per-axis
+  layers, and under the sensors as the datasheet gives them; the observer-based law
+  (:data:`~quadfmu.models.scenario.OBSERVER_LAW`) over noise seeds, under Jacobi, with the
+  plant's tau_m from 20 to 200 ms and beyond the sampled-data analysis's limit, with the
+  fault, and in flight (full plan). The sweeps above are Gauss-Seidel.
 """
 
 from __future__ import annotations
@@ -19,10 +24,10 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from quadfmu.models.scenario import MOTOR_OVERRIDES, Scenario, scenario_for
+from quadfmu.models.scenario import DATASHEET_SENSORS, MOTOR_OVERRIDES, OBSERVER_LAW, Scenario, scenario_for
 from quadfmu.studies.report.doc import g3, mrad, pct
 from quadfmu.studies.report.plan import CHATTER_FACTOR, TARGET_RMS
-from quadfmu.studies.report.runs import RunRecord, RunSpec, spec
+from quadfmu.studies.report.runs import GS, JACOBI, RunRecord, RunSpec, spec
 
 SENSED = "stand_sensed"
 FAULT = {"plant.eff1": 0.7, "plant.fault_time": 5.0}
@@ -47,6 +52,62 @@ ABLATION_ROWS = (
      {"controller.exact_compensation": True}),
 )
 """id, label, system, overrides; the quick plan keeps the first two."""
+
+LAW = {**DATASHEET_SENSORS, **OBSERVER_LAW}
+"""The observer-based law with the sensors as the datasheet gives them."""
+PER_AXIS = {"controller.epsilon_phi": 0.002, "controller.epsilon_theta": 0.002, "controller.epsilon_psi": 0.05}
+"""The review's per-axis layers for the seed's law: the yaw's 25 times wider."""
+LAW_LIMIT_FACTOR = 1.4
+"""The run beyond the analysis's motor-lag limit of the new law sits at this many times it."""
+LAW_ROWS = (
+    ("seed_jacobi", "seed law, Jacobi", {}, JACOBI),
+    ("per_axis", "seed law, per-axis ε (0.002, 0.002, 0.05)", PER_AXIS, GS),
+    ("per_axis_jacobi", "seed law, per-axis ε, Jacobi", PER_AXIS, JACOBI),
+    ("datasheet_seed", "seed law, datasheet sensors (DLPF)", DATASHEET_SENSORS, GS),
+    ("datasheet_per_axis", "seed law, per-axis ε, datasheet sensors", {**DATASHEET_SENSORS, **PER_AXIS}, GS),
+    ("observer", "observer law, datasheet sensors", LAW, GS),
+    ("observer_jacobi", "observer law, Jacobi", LAW, JACOBI),
+    ("observer_tau20", "observer law, plant τ_m = 20 ms", {**LAW, "plant.tau_m": 0.02}, GS),
+    ("observer_tau200", "observer law, plant τ_m = 200 ms", {**LAW, "plant.tau_m": 0.2}, GS),
+    ("observer_tau200_jacobi", "observer law, plant τ_m = 200 ms, Jacobi", {**LAW, "plant.tau_m": 0.2}, JACOBI),
+)
+"""id, label, overrides, algorithm: the sensed stand, seed 1."""
+LAW_SEEDS = {True: 4, False: 8}
+"""Noise seeds of the observer law's Gauss-Seidel row (quick, full)."""
+
+
+def law_limit() -> float:
+    """The plant's tau_m (s) where the sampled-data analysis puts the observer law's first
+    mode at zero damping, Gauss-Seidel, worst axis (bisection between 0.1 and 1 s)."""
+    from quadfmu.studies.design import sampled_loop
+
+    sc = scenario_for(SENSED).with_overrides(LAW)
+    lo, hi = 0.1, 1.0
+    for _ in range(20):
+        mid = 0.5 * (lo + hi)
+        worst = min(sampled_loop(sc, axis=a, tau_m=mid).damping for a in ("phi", "theta", "psi"))
+        lo, hi = (mid, hi) if worst > 0.0 else (lo, mid)
+    return round(lo, 3)
+
+
+def law_specs(quick: bool) -> list[RunSpec]:
+    """The runs of "Which law holds" (see the module docstring)."""
+    out = [spec(f"beyond/law/{rid}", f"beyond law: {label}", ov, algorithm=alg, keep=False, system=SENSED)
+           for rid, label, ov, alg in LAW_ROWS]
+    out += [spec(f"beyond/law/observer_seed{n}", f"beyond law: observer law, noise seed {n}",
+                 {**LAW, "sensors.seed": n}, system=SENSED) for n in range(2, LAW_SEEDS[quick] + 1)]
+    out += [spec("beyond/law/observer_beyond_limit",
+                 f"beyond law: observer law, plant τ_m {LAW_LIMIT_FACTOR:g}× the analysis's limit",
+                 {**LAW, "plant.tau_m": round(LAW_LIMIT_FACTOR * law_limit(), 3)}, system=SENSED),
+            spec("beyond/law/observer_fault", "beyond law: observer law, rotor 1 at 70 % from 5 s",
+                 {**LAW, **FAULT}, keep=True, system=SENSED),
+            spec("beyond/law/datasheet_seed_fault", "beyond law: seed law, datasheet sensors, rotor 1 at 70 %",
+                 {**DATASHEET_SENSORS, **FAULT}, keep=True, system=SENSED)]
+    if not quick:
+        out += [spec("beyond/law/flight_observer", "beyond law: flight, observer law, sensors and motors",
+                     LAW, system="flight_sensed"),
+                spec("beyond/law/flight_ideal", "beyond law: flight, the ideal loop", system="flight")]
+    return out
 
 
 def beyond_specs(quick: bool = False) -> list[RunSpec]:
@@ -77,7 +138,7 @@ def beyond_specs(quick: bool = False) -> list[RunSpec]:
                      keep=True, system="flight"),
                 spec("beyond/flight_sensed", "beyond: flight with sensors and motors, no fault", keep=True,
                      system="flight_sensed")]
-    return out
+    return out + law_specs(quick)
 
 
 # -- derived numbers --------------------------------------------------------------------------
