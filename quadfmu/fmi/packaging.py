@@ -30,7 +30,13 @@ from lxml import etree
 
 from quadfmu.models import position, sensors
 from quadfmu.models.errors import QuadFmuError
-from quadfmu.models.scenario import FLIGHT_OVERRIDES, FLIGHT_STOP_TIME, MOTOR_OVERRIDES, STOP_TIME
+from quadfmu.models.scenario import (
+    FLIGHT_OVERRIDES,
+    FLIGHT_STOP_TIME,
+    MOTOR_OVERRIDES,
+    OBSERVER_OVERRIDES,
+    STOP_TIME,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 COMPONENT_DIR = ROOT / "components"
@@ -125,6 +131,20 @@ SYSTEMS = {
                                "plant (off the stand) -> sensors -> robust IDC, wind",
                                dict(ALL_FMUS), FLIGHT_SENSED_CONNECTIONS, FLIGHT_STOP_TIME,
                                {**FLIGHT_OVERRIDES, **MOTOR_OVERRIDES}),
+    "stand_observer": SystemDef("stand_observer", "quadrotor_observer", "QuadrotorObserverSystem",
+                                "QuadrotorObserverAttitudeControl",
+                                "The sensed stand with the observer-based robust IDC and the sensors "
+                                "as their datasheet gives them: wind -> plant -> sensors -> controller "
+                                "-> plant",
+                                {c: ALL_FMUS[c] for c in ("plant", "controller", "wind", "sensors")},
+                                SENSED_CONNECTIONS, STOP_TIME, {**MOTOR_OVERRIDES, **OBSERVER_OVERRIDES}),
+    "flight_observer": SystemDef("flight_observer", "quadrotor_flight_observer", "QuadrotorFlightObserver",
+                                 "QuadrotorObserverFreeFlight",
+                                 "Free flight with motors, the sensors as their datasheet gives them and "
+                                 "the observer-based robust IDC: position loop -> robust IDC -> plant -> "
+                                 "sensors -> robust IDC, wind",
+                                 dict(ALL_FMUS), FLIGHT_SENSED_CONNECTIONS, FLIGHT_STOP_TIME,
+                                 {**FLIGHT_OVERRIDES, **MOTOR_OVERRIDES, **OBSERVER_OVERRIDES}),
 }
 """The systems of the project, by name."""
 

@@ -21,7 +21,7 @@ from quadfmu.models.wind import MODERATE_W20, WindParams, default_scenario_wind
 
 COMPONENTS = ("plant", "controller", "wind")
 FLIGHT_COMPONENTS = COMPONENTS + ("position",)
-SYSTEM_NAMES = ("stand", "flight", "stand_sensed", "flight_sensed")
+SYSTEM_NAMES = ("stand", "flight", "stand_sensed", "flight_sensed", "stand_observer", "flight_observer")
 """Every system, by the name ``--system`` takes."""
 
 MOTOR_OVERRIDES: dict[str, Any] = {
@@ -53,6 +53,10 @@ DATASHEET_SENSORS: dict[str, Any] = {
 widest DLPF: :data:`quadfmu.models.sensors.DATASHEET_OVERRIDES`), with the Mahony filter's
 crossover at 0.1 rad/s: in flight the accelerometer sees the thrust axis, and a slower pull
 towards it keeps the tilt estimate through the square's accelerations."""
+
+OBSERVER_OVERRIDES: dict[str, Any] = {**DATASHEET_SENSORS, **OBSERVER_LAW}
+"""What the observer systems (``stand_observer``, ``flight_observer``) set over the sensed
+systems' sets: the observer-based law and the sensors as the datasheet gives them."""
 
 STOP_TIME = 10.0
 """Length of the default scenario (s)."""
@@ -150,6 +154,9 @@ def scenario_for(system: str) -> Scenario:
     if system in ("stand_sensed", "flight_sensed"):
         base = scenario_for(system[:-len("_sensed")])
         return dataclasses.replace(base, sensors=SensorParams()).with_overrides(MOTOR_OVERRIDES)
+    if system in ("stand_observer", "flight_observer"):
+        sensed = system[:-len("_observer")] + "_sensed"
+        return scenario_for(sensed).with_overrides(OBSERVER_OVERRIDES)
     raise ParameterError(f"unknown system {system!r}; known: {', '.join(SYSTEM_NAMES)}")
 
 

@@ -4,7 +4,7 @@ Every shipped system (the stand, 10 s; free flight, 30 s; both at 1 ms, default 
 through every engine: the direct engine and the FMPy master, each Gauss-Seidel and Jacobi,
 and the system's container FMU through FMPy's ``simulate_fmu``; the systems with motors and
 sensors through the direct engine and the master (their containers equal the Jacobi engine:
-tests/system/test_sensed.py). A run is kept as
+tests/system/test_sensed.py), and so the systems of the observer-based law (issue 28). A run is kept as
 
 * the SHA-256 of each column's full float64 data (little-endian bytes, every row), in
   ``manifest.json``: an exact, compact check of the whole run;
@@ -49,6 +49,13 @@ RUNS: dict[str, tuple[str, str, str]] = {
     "stand_sensed-master-gauss-seidel": ("stand_sensed", "master", "gauss-seidel"),
     "flight_sensed-direct-gauss-seidel": ("flight_sensed", "direct", "gauss-seidel"),
     "flight_sensed-master-jacobi": ("flight_sensed", "master", "jacobi"),
+    # the observer-based law with the datasheet's sensors (issue 28)
+    "stand_observer-direct-gauss-seidel": ("stand_observer", "direct", "gauss-seidel"),
+    "stand_observer-master-gauss-seidel": ("stand_observer", "master", "gauss-seidel"),
+    "stand_observer-direct-jacobi": ("stand_observer", "direct", "jacobi"),
+    "stand_observer-master-jacobi": ("stand_observer", "master", "jacobi"),
+    "flight_observer-direct-gauss-seidel": ("flight_observer", "direct", "gauss-seidel"),
+    "flight_observer-master-gauss-seidel": ("flight_observer", "master", "gauss-seidel"),
 }
 
 _CONTAINER_CHILD = """

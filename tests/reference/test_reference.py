@@ -2,7 +2,8 @@
 
 The references (tests/reference/manifest.json and the .npz files, see runs.py) were recorded
 from the code of commit 201e367 by tests/reference/record.py, those of the systems with motors
-and sensors from df42743. A change that is meant to keep
+and sensors from df42743, those of the observer-based law's systems (issue 28) from the commit
+that added them. A change that is meant to keep
 the results (a faster step, a new code path off by default) must pass these unchanged.
 The stand (with and without motors and sensors) through the direct engine and the master
 runs here; the 30 s flights, the containers and the other sensed runs are marked slow
@@ -25,7 +26,7 @@ sys.modules[_spec.name] = runs
 _spec.loader.exec_module(runs)
 
 FAST = ("stand-direct-gauss-seidel", "stand-direct-jacobi", "stand-master-gauss-seidel",
-        "stand_sensed-direct-gauss-seidel")
+        "stand_sensed-direct-gauss-seidel", "stand_observer-direct-gauss-seidel")
 
 
 @pytest.mark.parametrize("name", [
@@ -52,6 +53,9 @@ def test_every_run_has_its_reference_and_the_engines_agree():
         box, jac = by[f"{system}-container"]["sha256"], by[f"{system}-direct-jacobi"]["sha256"]
         assert {c: jac[c] for c in box} == box, system
     assert by["stand_sensed-master-gauss-seidel"] == by["stand_sensed-direct-gauss-seidel"]
+    for system, alg in (("stand_observer", "gauss-seidel"), ("stand_observer", "jacobi"),
+                        ("flight_observer", "gauss-seidel")):
+        assert by[f"{system}-master-{alg}"] == by[f"{system}-direct-{alg}"], (system, alg)
 
 
 def test_a_changed_bit_is_found_and_located(built, tmp_path):

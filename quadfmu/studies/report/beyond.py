@@ -55,7 +55,8 @@ ABLATION_ROWS = (
 
 LAW = {**DATASHEET_SENSORS, **OBSERVER_LAW}
 """The observer-based law with the sensors as the datasheet gives them."""
-PER_AXIS = {"controller.epsilon_phi": 0.002, "controller.epsilon_theta": 0.002, "controller.epsilon_psi": 0.05}
+PER_AXIS = {"controller.epsilon_phi": 0.002, "controller.epsilon_theta": 0.002,
+            "controller.epsilon_psi": 0.05}
 """The review's per-axis layers for the seed's law: the yaw's 25 times wider."""
 LAW_LIMIT_FACTOR = 1.4
 """The run beyond the analysis's motor-lag limit of the new law sits at this many times it."""
@@ -69,7 +70,8 @@ LAW_ROWS = (
     ("observer_jacobi", "observer law, Jacobi", LAW, JACOBI),
     ("observer_tau20", "observer law, plant τ_m = 20 ms", {**LAW, "plant.tau_m": 0.02}, GS),
     ("observer_tau200", "observer law, plant τ_m = 200 ms", {**LAW, "plant.tau_m": 0.2}, GS),
-    ("observer_tau200_jacobi", "observer law, plant τ_m = 200 ms, Jacobi", {**LAW, "plant.tau_m": 0.2}, JACOBI),
+    ("observer_tau200_jacobi", "observer law, plant τ_m = 200 ms, Jacobi", {**LAW, "plant.tau_m": 0.2},
+     JACOBI),
 )
 """id, label, overrides, algorithm: the sensed stand, seed 1."""
 LAW_SEEDS = {True: 4, False: 8}
@@ -101,7 +103,8 @@ def law_specs(quick: bool) -> list[RunSpec]:
                  {**LAW, "plant.tau_m": round(LAW_LIMIT_FACTOR * law_limit(), 3)}, system=SENSED),
             spec("beyond/law/observer_fault", "beyond law: observer law, rotor 1 at 70 % from 5 s",
                  {**LAW, **FAULT}, keep=True, system=SENSED),
-            spec("beyond/law/datasheet_seed_fault", "beyond law: seed law, datasheet sensors, rotor 1 at 70 %",
+            spec("beyond/law/datasheet_seed_fault",
+                 "beyond law: seed law, datasheet sensors, rotor 1 at 70 %",
                  {**DATASHEET_SENSORS, **FAULT}, keep=True, system=SENSED)]
     if not quick:
         out += [spec("beyond/law/flight_observer", "beyond law: flight, observer law, sensors and motors",
@@ -398,12 +401,114 @@ def section_beyond(ctx: Any) -> None:
     doc.table(["run", "RMS pitch error after 5 s (mrad)", "peak pitch error after 5 s (mrad)",
                "horizontal error RMS / max (cm)", "max altitude error (cm)"], frows)
     doc.figure(fig_beyond_fault(records, ctx.figdir), "Rotor 1 (front) at 70 % effectiveness from 5 s.")
+    rows["law"] = section_law(ctx, records)
     # the takeaways
     take = _takeaways(rows, motor_lag_limit(Scenario()), motor_lag_limit(Scenario(), robust=False), quick)
     rows["takeaways"] = take["numbers"]
     doc.heading(3, "What to take away")
     doc.bullets(take["text"])
     ctx.data["beyond"] = rows
+
+
+def _law_row(rec: RunRecord, ideal_chatter: float, damping: float) -> dict[str, Any]:
+    m = rec.metrics
+    out = {k: m[k] for k in ("rms_theta_error", "rms_phi_error", "rms_psi_error", "chattering_index",
+                             "saturation_share", "diverged")}
+    out["algorithm"], out["damping"] = rec.spec.algorithm, damping
+    out["meets"] = (not m["diverged"] and max(m["rms_theta_error"], m["rms_phi_error"], m["rms_psi_error"])
+                    <= TARGET_RMS and m["chattering_index"] <= CHATTER_FACTOR * ideal_chatter
+                    and m["saturation_share"] == 0.0)
+    return out
+
+
+def section_law(ctx: Any, records: dict[str, RunRecord]) -> dict[str, Any]:
+    """"Which law holds" (issue 28): the rows of :func:`law_specs` against the targets, each
+    beside the sampled-data analysis's damping for its case; returns the section's numbers."""
+    import numpy as np
+
+    from quadfmu.studies.design import sampled_loop
+
+    doc = ctx.doc
+    if "beyond/law/observer" not in records or "beyond/ideal" not in records:
+        return {}
+    ideal_chatter = records["beyond/ideal"].metrics["chattering_index"]
+    out: dict[str, Any] = {"ideal_chattering": ideal_chatter, "limit_tau": law_limit(), "rows": {}}
+    keys = [f"beyond/law/{rid}" for rid, *_ in LAW_ROWS] + ["beyond/law/observer_beyond_limit"]
+    labels = {f"beyond/law/{rid}": label for rid, label, *_ in LAW_ROWS}
+    labels["beyond/law/observer_beyond_limit"] = (f"observer law, plant τ_m {LAW_LIMIT_FACTOR:g}× the "
+                                                   "analysis's limit")
+    table = []
+    for key in keys:
+        rec = records.get(key)
+        if rec is None:
+            continue
+        sc = rec.spec.scenario()
+        zeta = min(sampled_loop(sc, axis=a, algorithm=rec.spec.algorithm).damping
+                   for a in ("phi", "theta", "psi"))
+        r = out["rows"][key.rpartition("/")[2]] = _law_row(rec, ideal_chatter, zeta)
+        table.append([labels[key], rec.spec.algorithm, f"{1e3 * sc.plant.tau_m:g}",
+                      mrad(r["rms_theta_error"]), mrad(r["rms_phi_error"]), mrad(r["rms_psi_error"]),
+                      g3(r["chattering_index"]), pct(r["saturation_share"]), f"{zeta:.3f}",
+                      "yes" if r["meets"] else "no"])
+    seed_keys = ["beyond/law/observer"] + [f"beyond/law/observer_seed{n}" for n in range(2, 9)]
+    seeds = [records[k] for k in seed_keys if k in records]
+    names = ("rms_theta_error", "rms_phi_error", "rms_psi_error", "chattering_index", "saturation_share")
+    worst = {m: max(r.metrics[m] for r in seeds) for m in names}
+    out["seeds"] = {"count": len(seeds), "worst": worst}
+    table.append([f"observer law, worst of {len(seeds)} noise seeds", GS, "50",
+                  mrad(worst["rms_theta_error"]), mrad(worst["rms_phi_error"]), mrad(worst["rms_psi_error"]),
+                  g3(worst["chattering_index"]), pct(worst["saturation_share"]), "",
+                  "yes" if (max(worst[m] for m in ("rms_theta_error", "rms_phi_error", "rms_psi_error"))
+                            <= TARGET_RMS and worst["chattering_index"] <= CHATTER_FACTOR * ideal_chatter
+                            and worst["saturation_share"] == 0.0) else "no"])
+    doc.heading(3, "Which law holds: per-axis layers and an observer")
+    doc.para(
+        "The sweeps above are Gauss-Seidel; a Jacobi master (FMPy's container is one) adds a step "
+        "to each connection. The seed's law under the sensors is linear amplification, not relay "
+        "action: inside the layer (ρ/ε) z feeds 607 s⁻¹ of the gyro noise to the mixer, whose "
+        "clipping is the relay, and the yaw axis, whose mixer needs 9.7× the rotor speed per "
+        "rad/s² of the pitch's, dominates it. Per-axis layers (`epsilon_phi/theta/psi`) and the "
+        "observer-based law (`robust_mode` 3: an extended-state observer per axis through the "
+        "motor-lag and delay models, its disturbance estimate subtracted, a wide layer for the "
+        "rest; docs/design.md, \"A robust IDC that holds under the sensors\") are measured here. "
+        "The observer law's rows and those marked *datasheet sensors* have the MPU-6000 as its "
+        "datasheet gives it (one-sided densities through its DLPF, `DATASHEET_SENSORS`); the "
+        "others the sensed system's sensors, as in the sweeps above. *Meets* is the issue's "
+        "targets: RMS pitch, roll and yaw errors at "
+        f"most {1e3 * TARGET_RMS:g} mrad, a chattering index at most {CHATTER_FACTOR:g}× the ideal "
+        f"loop's ({ideal_chatter:.3g}) and no rotor at a limit. ζ is the damping of the least-damped "
+        "mode of the sampled loop for that case (`quadfmu.studies.design.sampled_loop`: the step, "
+        "the sensors' DLPF and delay, τ_m, the algorithm); negative is unstable.")
+    doc.table(["run", "algorithm", "plant τ_m (ms)", "RMS pitch (mrad)", "RMS roll (mrad)", "RMS yaw (mrad)",
+               "chattering index", "rotors at a limit (%)", "analysis ζ", "meets"], table)
+    fault_new = records.get("beyond/law/observer_fault")
+    fault_seed = records.get("beyond/law/datasheet_seed_fault")
+    text = []
+    if fault_new is not None and fault_seed is not None:
+        last = {}
+        for name, rec in (("new", fault_new), ("seed", fault_seed)):
+            t = np.asarray(rec.signals["time"])
+            rms, _ = _after(rec.signals, rec.spec.scenario(), float(t[-1]) - 3.0)
+            last[name] = rms
+        out["fault_last3s"] = last
+        text.append(f"Rotor 1 at 70 % from 5 s: the RMS pitch error over the last 3 s is {mrad(last['new'])} "
+                    f"mrad with the observer law against {mrad(last['seed'])} mrad with the seed's "
+                    f"(ratio {last['new'] / last['seed']:.3f}; target at most 0.2): the observer takes the "
+                    "lost torque as a disturbance, which the layer leaves as a standing error.")
+    fl_new, fl_ideal = records.get("beyond/law/flight_observer"), records.get("beyond/law/flight_ideal")
+    if fl_new is not None and fl_ideal is not None:
+        a, b = fl_new.metrics["rms_horizontal_error"], fl_ideal.metrics["rms_horizontal_error"]
+        out["flight"] = {"observer": a, "ideal": b}
+        text.append(f"In free flight with sensors and motors the square's RMS horizontal error is "
+                    f"{100 * a:.2f} cm with the observer law against {100 * b:.2f} cm for the ideal loop "
+                    f"(ratio {a / b:.3f}; target at most 1.2).")
+    text.append(f"The analysis puts the observer law's motor-lag limit at τ_m = {out['limit_tau']:g} s "
+                "(Gauss-Seidel, the yaw axis first); the run at "
+                f"{LAW_LIMIT_FACTOR:g}× it shows the predicted oscillation in its yaw error. The seed's "
+                "law is predicted unstable under the datasheet's DLPF and under Jacobi at τ_m = 50 ms, "
+                "and its runs spend most of their time at a rotor limit.")
+    doc.bullets(text)
+    return out
 
 
 def fault_offsets(eff: float = 0.7) -> tuple[float, float, float]:
@@ -461,16 +566,29 @@ def _takeaways(rows: dict[str, Any], lag_rho: float, lag_u0: float, quick: bool)
     u0_taus = sorted((float(k), v) for k, v in rows["tau_u0"].items())
     u0_broken = [t for t, v in u0_taus if not v.get("smooth")]
     numbers["tau_u0_first_not_smooth"] = min(u0_broken) if u0_broken else None
+    from quadfmu.studies.design import sampled_loop
+
+    sensed_sc = scenario_for(SENSED)
+    layer = {tau: sampled_loop(sensed_sc, tau_m=tau, dlpf_pole=0.0) for tau in (0.02, 0.05, 0.2, 1.0)}
+    jacobi = {tau: sampled_loop(sensed_sc, tau_m=tau, dlpf_pole=0.0, algorithm="jacobi").damping
+              for tau in (0.05, 0.2)}
+    numbers.update(layer_mode_hz=layer[0.05].frequency, layer_mode_damping=layer[0.05].damping,
+                   layer_mode_damping_jacobi=jacobi[0.05])
     text.append(
-        f"Motors: inside the layer the robust term is mostly damping (b/a = 6), so the linearised "
-        f"loop tolerates a motor lag up to τ_m = {lag_rho:.2g} s with ρ = 20, and only {lag_u0:.2g} s "
-        "with u = 0 (`quadfmu.studies.design.motor_lag_limit`). Every τ_m of the sweep up to "
-        f"{max(t for t, _ in taus):g} s stays stable with ρ = 20 (RMS error "
+        "Motors: the continuous bound τ_m < D/P "
+        f"({lag_rho:.2g} s with ρ = 20, {lag_u0:.2g} s with u = 0, "
+        "`quadfmu.studies.design.motor_lag_limit`) ignores the sampling and the delay. The sampled "
+        "loop with the sensors' one-step delay (`sampled_loop`) has a layer mode of "
+        f"{layer[0.05].frequency:.1f} Hz with damping {layer[0.05].damping:.3f} at τ_m = 50 ms "
+        f"({min(v.damping for v in layer.values()):.3f}-{max(v.damping for v in layer.values()):.3f} "
+        "from 20 ms to 1 s); with the two-step delay of a Jacobi exchange it is unstable "
+        f"(damping {jacobi[0.05]:.3f} at 50 ms, {jacobi[0.2]:.3f} at 200 ms). Every τ_m of the "
+        f"Gauss-Seidel sweep up to {max(t for t, _ in taus):g} s stays bounded with ρ = 20 (RMS error "
         f"{mrad(taus[0][1]['rms'])}-{mrad(max(v['rms'] for _, v in taus))} mrad)"
         + (f"; with u = 0 the loop already oscillates at τ_m = {min(u0_broken):g} s (chattering index "
            f"{g3(rows['tau_u0'][f'{min(u0_broken):g}']['chattering'])})" if u0_broken else "")
-        + ". Motors of this class (20-100 ms) are far from the first limit and within a factor of "
-        "two to ten of the second: the robust term is what makes the seed's loop indifferent to them.")
+        + ": the motors leave the seed's loop barely damped, not indifferent; the Jacobi rows above "
+        "show what the missing margin costs.")
     fault = rows["fault"]
     if "stand" in fault and "stand_sensed" in fault:
         lost, e_rho, e_u0 = fault_offsets()

@@ -75,7 +75,8 @@ def spec(key: str, label: str, overrides: Mapping[str, object] | None = None,
 
 
 SYSTEM_SSP = {"stand": "quadrotor.ssp", "flight": "quadrotor_flight.ssp",
-              "stand_sensed": "quadrotor_sensed.ssp", "flight_sensed": "quadrotor_flight_sensed.ssp"}
+              "stand_sensed": "quadrotor_sensed.ssp", "flight_sensed": "quadrotor_flight_sensed.ssp",
+              "stand_observer": "quadrotor_observer.ssp", "flight_observer": "quadrotor_flight_observer.ssp"}
 """File name of each system's SSP; the build writes them side by side."""
 
 
