@@ -267,11 +267,11 @@ class RobustIDC:
         self._cubics = tuple((c.t0, c.t1, c.start, c.end, c.t1 - c.t0, c.end - c.start,
                               (c.t1 - c.t0) * (c.t1 - c.t0)) for c in self.references)
         self._mixer = (p.b, p.k, p.d * p.b, p.Omega_min * p.Omega_min, p.Omega_max * p.Omega_max)
-        self._switches = (p.external_references, p.tilt_compensation, p.robust_mode, p.rho, p.epsilon,
-                          p.exact_compensation, p.Ix, p.Iy, p.Iz)
         layers = (p.epsilon_phi, p.epsilon_theta, p.epsilon_psi)
-        self._per_axis = p.robust_mode == 3 or any(layers)
+        self._per_axis = (p.robust_mode == 3 or any(layers)) and p.robust_mode != 1
         """Per-axis layers: u_i = rho z_i / max(||z||, epsilon_i); else the single epsilon."""
+        self._switches = (p.external_references, p.tilt_compensation, p.robust_mode, p.rho, p.epsilon,
+                          p.exact_compensation, p.Ix, p.Iy, p.Iz, self._per_axis)
         self.epsilons = tuple(e if e > 0.0 else p.epsilon for e in layers)
         self.observer = RateObserver(p.observer_bandwidth, p.observer_tau_m, p.observer_delay_steps)
 
@@ -302,7 +302,7 @@ class RobustIDC:
         ``commands`` are the inputs of :data:`COMMAND_NAMES`. They are used, and must all be
         given, only with ``external_references``: then they replace the internal cubics and
         the thrust m g. A non-finite input that is used raises :class:`InputError` naming it."""
-        external, tilt, mode, rho, epsilon, exact, ix, iy, iz = self._switches
+        external, tilt, mode, rho, epsilon, exact, ix, iy, iz, per_axis = self._switches
         if not _isfinite(phi + theta + psi + phi_dot + theta_dot + psi_dot
                          + (sum(commands) if external else 0.0)):
             for name, value in zip(INPUT_NAMES, (phi, theta, psi, phi_dot, theta_dot, psi_dot)
@@ -363,7 +363,7 @@ class RobustIDC:
         znorm = _sqrt(zx * zx + zy * zy + zz * zz)
         if mode == 0 or znorm == 0.0:
             ux = uy = uz = 0.0
-        elif self._per_axis and mode != 1:
+        elif per_axis:
             epx, epy, epz = self.epsilons
             ux = (rho / (epx if znorm < epx else znorm)) * zx
             uy = (rho / (epy if znorm < epy else znorm)) * zy
