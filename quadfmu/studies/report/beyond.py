@@ -74,6 +74,8 @@ LAW_ROWS = (
      JACOBI),
 )
 """id, label, overrides, algorithm: the sensed stand, seed 1."""
+AXIS_EPSILONS = {True: (0.002, 0.02, 0.2), False: (0.002, 0.005, 0.02, 0.05, 0.2)}
+"""The layer of one axis swept under the sensors, the other two at the seed's 0.002."""
 LAW_SEEDS = {True: 4, False: 8}
 """Noise seeds of the observer law's Gauss-Seidel row (quick, full)."""
 
@@ -96,6 +98,9 @@ def law_specs(quick: bool) -> list[RunSpec]:
     """The runs of "Which law holds" (see the module docstring)."""
     out = [spec(f"beyond/law/{rid}", f"beyond law: {label}", ov, algorithm=alg, keep=False, system=SENSED)
            for rid, label, ov, alg in LAW_ROWS]
+    out += [spec(f"beyond/law/axis_eps/{axis}/{e:g}", f"beyond law: seed law, epsilon_{axis} = {e:g}",
+                 {f"controller.epsilon_{a}": (e if a == axis else 0.002) for a in ("phi", "theta", "psi")},
+                 system=SENSED) for axis in ("theta", "psi") for e in AXIS_EPSILONS[quick]]
     out += [spec(f"beyond/law/observer_seed{n}", f"beyond law: observer law, noise seed {n}",
                  {**LAW, "sensors.seed": n}, system=SENSED) for n in range(2, LAW_SEEDS[quick] + 1)]
     out += [spec("beyond/law/observer_beyond_limit",
@@ -421,6 +426,38 @@ def _law_row(rec: RunRecord, ideal_chatter: float, damping: float) -> dict[str, 
     return out
 
 
+def fig_axis_epsilon(sweep: dict[str, dict[float, dict[str, float]]], ideal_chatter: float,
+                     figdir: Any) -> str:
+    """What defines smooth, per axis: the RMS errors, the chattering index and the time at a
+    rotor limit against the layer of one axis (the others at 0.002), under the sensors."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(14, 3.8))
+    for axis, style in (("theta", "o-"), ("psi", "s--")):
+        items = sorted(sweep.get(axis, {}).items())
+        if not items:
+            continue
+        xs = [e for e, _ in items]
+        label = {"theta": "pitch layer ε_θ varied", "psi": "yaw layer ε_ψ varied"}[axis]
+        axes[0].plot(xs, [1e3 * v["rms_theta_error"] for _, v in items], style, color="C0",
+                     label=f"{label}: pitch error")
+        axes[0].plot(xs, [1e3 * v["rms_psi_error"] for _, v in items], style, color="C3",
+                     label=f"{label}: yaw error")
+        axes[1].plot(xs, [v["chattering_index"] for _, v in items], style, label=label)
+        axes[2].plot(xs, [100 * v["saturation_share"] for _, v in items], style, label=label)
+    axes[0].axhline(1e3 * TARGET_RMS, color="0.5", ls=":", lw=0.8)
+    axes[1].axhline(CHATTER_FACTOR * ideal_chatter, color="0.5", ls=":", lw=0.8)
+    axes[0].set(ylabel="RMS error (mrad)", title="(a) error, true attitude")
+    axes[1].set(ylabel="chattering index (rad/s per s)", yscale="log", title="(b) chattering index")
+    axes[2].set(ylabel="samples with a rotor at a limit (%)", title="(c) time at a rotor limit")
+    for ax in axes:
+        ax.set(xscale="log", xlabel="ε of the varied axis (others 0.002)")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(figdir / "beyond_axis_epsilon.png", dpi=90)
+    plt.close(fig)
+    return "figures/beyond_axis_epsilon.png"
+
+
 def section_law(ctx: Any, records: dict[str, RunRecord]) -> dict[str, Any]:
     """"Which law holds" (issue 28): the rows of :func:`law_specs` against the targets, each
     beside the sampled-data analysis's damping for its case; returns the section's numbers."""
@@ -481,6 +518,18 @@ def section_law(ctx: Any, records: dict[str, RunRecord]) -> dict[str, Any]:
         "the sensors' DLPF and delay, τ_m, the algorithm); negative is unstable.")
     doc.table(["run", "algorithm", "plant τ_m (ms)", "RMS pitch (mrad)", "RMS roll (mrad)", "RMS yaw (mrad)",
                "chattering index", "rotors at a limit (%)", "analysis ζ", "meets"], table)
+    sweep: dict[str, dict[float, dict[str, float]]] = {}
+    for key, rec in records.items():
+        if key.startswith("beyond/law/axis_eps/"):
+            axis, _, e = key[len("beyond/law/axis_eps/"):].partition("/")
+            sweep.setdefault(axis, {})[float(e)] = {k: rec.metrics[k] for k in (
+                "rms_theta_error", "rms_psi_error", "chattering_index", "saturation_share")}
+    if sweep:
+        out["axis_epsilon"] = {a: {f"{e:g}": v for e, v in d.items()} for a, d in sweep.items()}
+        doc.figure(fig_axis_epsilon(sweep, ideal_chatter, ctx.figdir),
+                   "What defines smooth, per axis, for the seed's law under the sensed system's sensors: "
+                   "one axis's layer widened, the others at 0.002. The dotted lines are the 2 mrad "
+                   "target and 10× the ideal loop's chattering index.")
     fault_new = records.get("beyond/law/observer_fault")
     fault_seed = records.get("beyond/law/datasheet_seed_fault")
     text = []
