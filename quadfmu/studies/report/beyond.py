@@ -469,7 +469,9 @@ def section_law(ctx: Any, records: dict[str, RunRecord]) -> dict[str, Any]:
     if "beyond/law/observer" not in records or "beyond/ideal" not in records:
         return {}
     ideal_chatter = records["beyond/ideal"].metrics["chattering_index"]
-    out: dict[str, Any] = {"ideal_chattering": ideal_chatter, "limit_tau": law_limit(), "rows": {}}
+    out: dict[str, Any] = {"ideal_chattering": ideal_chatter, "limit_tau": law_limit(), "rows": {},
+                           "runs": {k[len("beyond/law/"):]: rec.to_json() for k, rec in records.items()
+                                    if k.startswith("beyond/law/")}}
     keys = [f"beyond/law/{rid}" for rid, *_ in LAW_ROWS] + ["beyond/law/observer_beyond_limit"]
     labels = {f"beyond/law/{rid}": label for rid, label, *_ in LAW_ROWS}
     labels["beyond/law/observer_beyond_limit"] = (f"observer law, plant τ_m {LAW_LIMIT_FACTOR:g}× the "
