@@ -163,9 +163,10 @@ def build_container(fmus: dict[str, Path], target: Path, stop_time: float | None
         exposed_outputs = exposed_outputs + SENSED_EXPOSED_OUTPUTS
     if outputs is not None:
         exposed_outputs = tuple(outputs)
-    exposed_parameters = EXPOSED_PARAMETERS + tuple(
+    exposed = {f"{comp}.{name}" for comp, name, *_ in EXPOSED_PARAMETERS}
+    exposed_parameters = EXPOSED_PARAMETERS + tuple(  # a setting of an exposed one is its start
         (key.partition(".")[0], key.partition(".")[2], None, "System setting")
-        for key in sysdef.parameters)
+        for key in sysdef.parameters if key not in exposed)
     import attrs
     from fmpy import read_model_description
     from fmpy.container_fmu.cli import create_container_fmu

@@ -94,7 +94,7 @@ def _fmpy_simulate(box: Path, tmp_path: Path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("system", ["stand_sensed", "flight_sensed"])
+@pytest.mark.parametrize("system", ["stand_sensed", "flight_sensed", "stand_observer", "flight_observer"])
 def test_fmpy_simulate_runs_the_sensed_containers_bit_for_bit_like_the_jacobi_engine(built, tmp_path, system):
     """The shipped container, and one of the same system that exposes every output of every
     component, give under ``fmpy simulate`` what the Jacobi engine gives, bit for bit. They did
