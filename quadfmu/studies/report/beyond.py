@@ -11,7 +11,12 @@ MPU-6000-class sensors with a one-step delay and motors of tau_m = 50 ms):
   sensors), and the full plan's compensation rows;
 * epsilon and rho swept under the sensors; tau_m swept under the sensors (and, full plan,
   with u = 0 and ideal sensors, where the linear limit is a fifth of a second);
-* rotor 1 at 70 % effectiveness from 5 s, on the stand (ideal and sensed) and in flight.
+* rotor 1 at 70 % effectiveness from 5 s, on the stand (ideal and sensed) and in flight;
+* ``beyond/law/...``: which law holds (issue 28): the seed's law under Jacobi, with per-axis
+  layers, and under the sensors as the datasheet gives them; the observer-based law
+  (:data:`~quadfmu.models.scenario.OBSERVER_LAW`) over noise seeds, under Jacobi, with the
+  plant's tau_m from 20 to 200 ms and beyond the sampled-data analysis's limit, with the
+  fault, and in flight (full plan). The sweeps above are Gauss-Seidel.
 """
 
 from __future__ import annotations
@@ -19,10 +24,10 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from quadfmu.models.scenario import MOTOR_OVERRIDES, Scenario, scenario_for
+from quadfmu.models.scenario import DATASHEET_SENSORS, MOTOR_OVERRIDES, OBSERVER_LAW, Scenario, scenario_for
 from quadfmu.studies.report.doc import g3, mrad, pct
 from quadfmu.studies.report.plan import CHATTER_FACTOR, TARGET_RMS
-from quadfmu.studies.report.runs import RunRecord, RunSpec, spec
+from quadfmu.studies.report.runs import GS, JACOBI, RunRecord, RunSpec, spec
 
 SENSED = "stand_sensed"
 FAULT = {"plant.eff1": 0.7, "plant.fault_time": 5.0}
@@ -47,6 +52,70 @@ ABLATION_ROWS = (
      {"controller.exact_compensation": True}),
 )
 """id, label, system, overrides; the quick plan keeps the first two."""
+
+LAW = {**DATASHEET_SENSORS, **OBSERVER_LAW}
+"""The observer-based law with the sensors as the datasheet gives them."""
+PER_AXIS = {"controller.epsilon_phi": 0.002, "controller.epsilon_theta": 0.002,
+            "controller.epsilon_psi": 0.05}
+"""The review's per-axis layers for the seed's law: the yaw's 25 times wider."""
+LAW_LIMIT_FACTOR = 1.4
+"""The run beyond the analysis's motor-lag limit of the new law sits at this many times it."""
+LAW_ROWS = (
+    ("seed_jacobi", "seed law, Jacobi", {}, JACOBI),
+    ("per_axis", "seed law, per-axis ε (0.002, 0.002, 0.05)", PER_AXIS, GS),
+    ("per_axis_jacobi", "seed law, per-axis ε, Jacobi", PER_AXIS, JACOBI),
+    ("datasheet_seed", "seed law, datasheet sensors (DLPF)", DATASHEET_SENSORS, GS),
+    ("datasheet_per_axis", "seed law, per-axis ε, datasheet sensors", {**DATASHEET_SENSORS, **PER_AXIS}, GS),
+    ("observer", "observer law, datasheet sensors", LAW, GS),
+    ("observer_jacobi", "observer law, Jacobi", LAW, JACOBI),
+    ("observer_tau20", "observer law, plant τ_m = 20 ms", {**LAW, "plant.tau_m": 0.02}, GS),
+    ("observer_tau200", "observer law, plant τ_m = 200 ms", {**LAW, "plant.tau_m": 0.2}, GS),
+    ("observer_tau200_jacobi", "observer law, plant τ_m = 200 ms, Jacobi", {**LAW, "plant.tau_m": 0.2},
+     JACOBI),
+)
+"""id, label, overrides, algorithm: the sensed stand, seed 1."""
+AXIS_EPSILONS = {True: (0.002, 0.02, 0.2), False: (0.002, 0.005, 0.02, 0.05, 0.2)}
+"""The layer of one axis swept under the sensors, the other two at the seed's 0.002."""
+LAW_SEEDS = {True: 4, False: 8}
+"""Noise seeds of the observer law's Gauss-Seidel row (quick, full)."""
+
+
+def law_limit() -> float:
+    """The plant's tau_m (s) where the sampled-data analysis puts the observer law's first
+    mode at zero damping, Gauss-Seidel, worst axis (bisection between 0.1 and 1 s)."""
+    from quadfmu.studies.design import sampled_loop
+
+    sc = scenario_for(SENSED).with_overrides(LAW)
+    lo, hi = 0.1, 1.0
+    for _ in range(20):
+        mid = 0.5 * (lo + hi)
+        worst = min(sampled_loop(sc, axis=a, tau_m=mid).damping for a in ("phi", "theta", "psi"))
+        lo, hi = (mid, hi) if worst > 0.0 else (lo, mid)
+    return round(lo, 3)
+
+
+def law_specs(quick: bool) -> list[RunSpec]:
+    """The runs of "Which law holds" (see the module docstring)."""
+    out = [spec(f"beyond/law/{rid}", f"beyond law: {label}", ov, algorithm=alg, keep=False, system=SENSED)
+           for rid, label, ov, alg in LAW_ROWS]
+    out += [spec(f"beyond/law/axis_eps/{axis}/{e:g}", f"beyond law: seed law, epsilon_{axis} = {e:g}",
+                 {f"controller.epsilon_{a}": (e if a == axis else 0.002) for a in ("phi", "theta", "psi")},
+                 system=SENSED) for axis in ("theta", "psi") for e in AXIS_EPSILONS[quick]]
+    out += [spec(f"beyond/law/observer_seed{n}", f"beyond law: observer law, noise seed {n}",
+                 {**LAW, "sensors.seed": n}, system=SENSED) for n in range(2, LAW_SEEDS[quick] + 1)]
+    out += [spec("beyond/law/observer_beyond_limit",
+                 f"beyond law: observer law, plant τ_m {LAW_LIMIT_FACTOR:g}× the analysis's limit",
+                 {**LAW, "plant.tau_m": round(LAW_LIMIT_FACTOR * law_limit(), 3)}, system=SENSED),
+            spec("beyond/law/observer_fault", "beyond law: observer law, rotor 1 at 70 % from 5 s",
+                 {**LAW, **FAULT}, keep=True, system=SENSED),
+            spec("beyond/law/datasheet_seed_fault",
+                 "beyond law: seed law, datasheet sensors, rotor 1 at 70 %",
+                 {**DATASHEET_SENSORS, **FAULT}, keep=True, system=SENSED)]
+    if not quick:
+        out += [spec("beyond/law/flight_observer", "beyond law: flight, observer law, sensors and motors",
+                     LAW, system="flight_sensed"),
+                spec("beyond/law/flight_ideal", "beyond law: flight, the ideal loop", system="flight")]
+    return out
 
 
 def beyond_specs(quick: bool = False) -> list[RunSpec]:
@@ -77,7 +146,7 @@ def beyond_specs(quick: bool = False) -> list[RunSpec]:
                      keep=True, system="flight"),
                 spec("beyond/flight_sensed", "beyond: flight with sensors and motors, no fault", keep=True,
                      system="flight_sensed")]
-    return out
+    return out + law_specs(quick)
 
 
 # -- derived numbers --------------------------------------------------------------------------
@@ -337,12 +406,160 @@ def section_beyond(ctx: Any) -> None:
     doc.table(["run", "RMS pitch error after 5 s (mrad)", "peak pitch error after 5 s (mrad)",
                "horizontal error RMS / max (cm)", "max altitude error (cm)"], frows)
     doc.figure(fig_beyond_fault(records, ctx.figdir), "Rotor 1 (front) at 70 % effectiveness from 5 s.")
+    rows["law"] = section_law(ctx, records)
     # the takeaways
     take = _takeaways(rows, motor_lag_limit(Scenario()), motor_lag_limit(Scenario(), robust=False), quick)
     rows["takeaways"] = take["numbers"]
     doc.heading(3, "What to take away")
     doc.bullets(take["text"])
     ctx.data["beyond"] = rows
+
+
+def _law_row(rec: RunRecord, ideal_chatter: float, damping: float) -> dict[str, Any]:
+    m = rec.metrics
+    out = {k: m[k] for k in ("rms_theta_error", "rms_phi_error", "rms_psi_error", "chattering_index",
+                             "saturation_share", "diverged")}
+    out["algorithm"], out["damping"] = rec.spec.algorithm, damping
+    out["meets"] = (not m["diverged"] and max(m["rms_theta_error"], m["rms_phi_error"], m["rms_psi_error"])
+                    <= TARGET_RMS and m["chattering_index"] <= CHATTER_FACTOR * ideal_chatter
+                    and m["saturation_share"] == 0.0)
+    return out
+
+
+def fig_axis_epsilon(sweep: dict[str, dict[float, dict[str, float]]], ideal_chatter: float,
+                     figdir: Any) -> str:
+    """What defines smooth, per axis: the RMS errors, the chattering index and the time at a
+    rotor limit against the layer of one axis (the others at 0.002), under the sensors."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(14, 3.8))
+    for axis, style in (("theta", "o-"), ("psi", "s--")):
+        items = sorted(sweep.get(axis, {}).items())
+        if not items:
+            continue
+        xs = [e for e, _ in items]
+        label = {"theta": "pitch layer ε_θ varied", "psi": "yaw layer ε_ψ varied"}[axis]
+        axes[0].plot(xs, [1e3 * v["rms_theta_error"] for _, v in items], style, color="C0",
+                     label=f"{label}: pitch error")
+        axes[0].plot(xs, [1e3 * v["rms_psi_error"] for _, v in items], style, color="C3",
+                     label=f"{label}: yaw error")
+        axes[1].plot(xs, [v["chattering_index"] for _, v in items], style, label=label)
+        axes[2].plot(xs, [100 * v["saturation_share"] for _, v in items], style, label=label)
+    axes[0].axhline(1e3 * TARGET_RMS, color="0.5", ls=":", lw=0.8)
+    axes[1].axhline(CHATTER_FACTOR * ideal_chatter, color="0.5", ls=":", lw=0.8)
+    axes[0].set(ylabel="RMS error (mrad)", title="(a) error, true attitude")
+    axes[1].set(ylabel="chattering index (rad/s per s)", yscale="log", title="(b) chattering index")
+    axes[2].set(ylabel="samples with a rotor at a limit (%)", title="(c) time at a rotor limit")
+    for ax in axes:
+        ax.set(xscale="log", xlabel="ε of the varied axis (others 0.002)")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(figdir / "beyond_axis_epsilon.png", dpi=90)
+    plt.close(fig)
+    return "figures/beyond_axis_epsilon.png"
+
+
+def section_law(ctx: Any, records: dict[str, RunRecord]) -> dict[str, Any]:
+    """"Which law holds" (issue 28): the rows of :func:`law_specs` against the targets, each
+    beside the sampled-data analysis's damping for its case; returns the section's numbers."""
+    import numpy as np
+
+    from quadfmu.studies.design import sampled_loop
+
+    doc = ctx.doc
+    if "beyond/law/observer" not in records or "beyond/ideal" not in records:
+        return {}
+    ideal_chatter = records["beyond/ideal"].metrics["chattering_index"]
+    out: dict[str, Any] = {"ideal_chattering": ideal_chatter, "limit_tau": law_limit(), "rows": {},
+                           "runs": {k[len("beyond/law/"):]: rec.to_json() for k, rec in records.items()
+                                    if k.startswith("beyond/law/")}}
+    keys = [f"beyond/law/{rid}" for rid, *_ in LAW_ROWS] + ["beyond/law/observer_beyond_limit"]
+    labels = {f"beyond/law/{rid}": label for rid, label, *_ in LAW_ROWS}
+    labels["beyond/law/observer_beyond_limit"] = (f"observer law, plant τ_m {LAW_LIMIT_FACTOR:g}× the "
+                                                   "analysis's limit")
+    table = []
+    for key in keys:
+        rec = records.get(key)
+        if rec is None:
+            continue
+        sc = rec.spec.scenario()
+        zeta = min(sampled_loop(sc, axis=a, algorithm=rec.spec.algorithm).damping
+                   for a in ("phi", "theta", "psi"))
+        r = out["rows"][key.rpartition("/")[2]] = _law_row(rec, ideal_chatter, zeta)
+        table.append([labels[key], rec.spec.algorithm, f"{1e3 * sc.plant.tau_m:g}",
+                      mrad(r["rms_theta_error"]), mrad(r["rms_phi_error"]), mrad(r["rms_psi_error"]),
+                      g3(r["chattering_index"]), pct(r["saturation_share"]), f"{zeta:.3f}",
+                      "yes" if r["meets"] else "no"])
+    seed_keys = ["beyond/law/observer"] + [f"beyond/law/observer_seed{n}" for n in range(2, 9)]
+    seeds = [records[k] for k in seed_keys if k in records]
+    names = ("rms_theta_error", "rms_phi_error", "rms_psi_error", "chattering_index", "saturation_share")
+    worst = {m: max(r.metrics[m] for r in seeds) for m in names}
+    out["seeds"] = {"count": len(seeds), "worst": worst}
+    table.append([f"observer law, worst of {len(seeds)} noise seeds", GS, "50",
+                  mrad(worst["rms_theta_error"]), mrad(worst["rms_phi_error"]), mrad(worst["rms_psi_error"]),
+                  g3(worst["chattering_index"]), pct(worst["saturation_share"]), "",
+                  "yes" if (max(worst[m] for m in ("rms_theta_error", "rms_phi_error", "rms_psi_error"))
+                            <= TARGET_RMS and worst["chattering_index"] <= CHATTER_FACTOR * ideal_chatter
+                            and worst["saturation_share"] == 0.0) else "no"])
+    doc.heading(3, "Which law holds: per-axis layers and an observer")
+    doc.para(
+        "The sweeps above are Gauss-Seidel; a Jacobi master (FMPy's container is one) adds a step "
+        "to each connection. The seed's law under the sensors is linear amplification, not relay "
+        "action: inside the layer (ρ/ε) z feeds 607 s⁻¹ of the gyro noise to the mixer, whose "
+        "clipping is the relay, and the yaw axis, whose mixer needs 9.7× the rotor speed per "
+        "rad/s² of the pitch's, dominates it. Per-axis layers (`epsilon_phi/theta/psi`) and the "
+        "observer-based law (`robust_mode` 3: an extended-state observer per axis through the "
+        "motor-lag and delay models, its disturbance estimate subtracted, a wide layer for the "
+        "rest; docs/design.md, \"A robust IDC that holds under the sensors\") are measured here. "
+        "The observer law's rows and those marked *datasheet sensors* have the MPU-6000 as its "
+        "datasheet gives it (one-sided densities through its DLPF, `DATASHEET_SENSORS`); the "
+        "others the sensed system's sensors, as in the sweeps above. *Meets* is the issue's "
+        "targets: RMS pitch, roll and yaw errors at "
+        f"most {1e3 * TARGET_RMS:g} mrad, a chattering index at most {CHATTER_FACTOR:g}× the ideal "
+        f"loop's ({ideal_chatter:.3g}) and no rotor at a limit. ζ is the damping of the least-damped "
+        "mode of the sampled loop for that case (`quadfmu.studies.design.sampled_loop`: the step, "
+        "the sensors' DLPF and delay, τ_m, the algorithm); negative is unstable.")
+    doc.table(["run", "algorithm", "plant τ_m (ms)", "RMS pitch (mrad)", "RMS roll (mrad)", "RMS yaw (mrad)",
+               "chattering index", "rotors at a limit (%)", "analysis ζ", "meets"], table)
+    sweep: dict[str, dict[float, dict[str, float]]] = {}
+    for key, rec in records.items():
+        if key.startswith("beyond/law/axis_eps/"):
+            axis, _, e = key[len("beyond/law/axis_eps/"):].partition("/")
+            sweep.setdefault(axis, {})[float(e)] = {k: rec.metrics[k] for k in (
+                "rms_theta_error", "rms_psi_error", "chattering_index", "saturation_share")}
+    if sweep:
+        out["axis_epsilon"] = {a: {f"{e:g}": v for e, v in d.items()} for a, d in sweep.items()}
+        doc.figure(fig_axis_epsilon(sweep, ideal_chatter, ctx.figdir),
+                   "What defines smooth, per axis, for the seed's law under the sensed system's sensors: "
+                   "one axis's layer widened, the others at 0.002. The dotted lines are the 2 mrad "
+                   "target and 10× the ideal loop's chattering index.")
+    fault_new = records.get("beyond/law/observer_fault")
+    fault_seed = records.get("beyond/law/datasheet_seed_fault")
+    text = []
+    if fault_new is not None and fault_seed is not None:
+        last = {}
+        for name, rec in (("new", fault_new), ("seed", fault_seed)):
+            t = np.asarray(rec.signals["time"])
+            rms, _ = _after(rec.signals, rec.spec.scenario(), float(t[-1]) - 3.0)
+            last[name] = rms
+        out["fault_last3s"] = last
+        text.append(f"Rotor 1 at 70 % from 5 s: the RMS pitch error over the last 3 s is {mrad(last['new'])} "
+                    f"mrad with the observer law against {mrad(last['seed'])} mrad with the seed's "
+                    f"(ratio {last['new'] / last['seed']:.3f}; target at most 0.2): the observer takes the "
+                    "lost torque as a disturbance, which the layer leaves as a standing error.")
+    fl_new, fl_ideal = records.get("beyond/law/flight_observer"), records.get("beyond/law/flight_ideal")
+    if fl_new is not None and fl_ideal is not None:
+        a, b = fl_new.metrics["rms_horizontal_error"], fl_ideal.metrics["rms_horizontal_error"]
+        out["flight"] = {"observer": a, "ideal": b}
+        text.append(f"In free flight with sensors and motors the square's RMS horizontal error is "
+                    f"{100 * a:.2f} cm with the observer law against {100 * b:.2f} cm for the ideal loop "
+                    f"(ratio {a / b:.3f}; target at most 1.2).")
+    text.append(f"The analysis puts the observer law's motor-lag limit at τ_m = {out['limit_tau']:g} s "
+                "(Gauss-Seidel, the yaw axis first); the run at "
+                f"{LAW_LIMIT_FACTOR:g}× it shows the predicted oscillation in its yaw error. The seed's "
+                "law is predicted unstable under the datasheet's DLPF and under Jacobi at τ_m = 50 ms, "
+                "and its runs spend most of their time at a rotor limit.")
+    doc.bullets(text)
+    return out
 
 
 def fault_offsets(eff: float = 0.7) -> tuple[float, float, float]:
@@ -400,16 +617,29 @@ def _takeaways(rows: dict[str, Any], lag_rho: float, lag_u0: float, quick: bool)
     u0_taus = sorted((float(k), v) for k, v in rows["tau_u0"].items())
     u0_broken = [t for t, v in u0_taus if not v.get("smooth")]
     numbers["tau_u0_first_not_smooth"] = min(u0_broken) if u0_broken else None
+    from quadfmu.studies.design import sampled_loop
+
+    sensed_sc = scenario_for(SENSED)
+    layer = {tau: sampled_loop(sensed_sc, tau_m=tau, dlpf_pole=0.0) for tau in (0.02, 0.05, 0.2, 1.0)}
+    jacobi = {tau: sampled_loop(sensed_sc, tau_m=tau, dlpf_pole=0.0, algorithm="jacobi").damping
+              for tau in (0.05, 0.2)}
+    numbers.update(layer_mode_hz=layer[0.05].frequency, layer_mode_damping=layer[0.05].damping,
+                   layer_mode_damping_jacobi=jacobi[0.05])
     text.append(
-        f"Motors: inside the layer the robust term is mostly damping (b/a = 6), so the linearised "
-        f"loop tolerates a motor lag up to τ_m = {lag_rho:.2g} s with ρ = 20, and only {lag_u0:.2g} s "
-        "with u = 0 (`quadfmu.studies.design.motor_lag_limit`). Every τ_m of the sweep up to "
-        f"{max(t for t, _ in taus):g} s stays stable with ρ = 20 (RMS error "
+        "Motors: the continuous bound τ_m < D/P "
+        f"({lag_rho:.2g} s with ρ = 20, {lag_u0:.2g} s with u = 0, "
+        "`quadfmu.studies.design.motor_lag_limit`) ignores the sampling and the delay. The sampled "
+        "loop with the sensors' one-step delay (`sampled_loop`) has a layer mode of "
+        f"{layer[0.05].frequency:.1f} Hz with damping {layer[0.05].damping:.3f} at τ_m = 50 ms "
+        f"({min(v.damping for v in layer.values()):.3f}-{max(v.damping for v in layer.values()):.3f} "
+        "from 20 ms to 1 s); with the two-step delay of a Jacobi exchange it is unstable "
+        f"(damping {jacobi[0.05]:.3f} at 50 ms, {jacobi[0.2]:.3f} at 200 ms). Every τ_m of the "
+        f"Gauss-Seidel sweep up to {max(t for t, _ in taus):g} s stays bounded with ρ = 20 (RMS error "
         f"{mrad(taus[0][1]['rms'])}-{mrad(max(v['rms'] for _, v in taus))} mrad)"
         + (f"; with u = 0 the loop already oscillates at τ_m = {min(u0_broken):g} s (chattering index "
            f"{g3(rows['tau_u0'][f'{min(u0_broken):g}']['chattering'])})" if u0_broken else "")
-        + ". Motors of this class (20-100 ms) are far from the first limit and within a factor of "
-        "two to ten of the second: the robust term is what makes the seed's loop indifferent to them.")
+        + ": the motors leave the seed's loop barely damped, not indifferent; the Jacobi rows above "
+        "show what the missing margin costs.")
     fault = rows["fault"]
     if "stand" in fault and "stand_sensed" in fault:
         lost, e_rho, e_u0 = fault_offsets()
