@@ -9,9 +9,9 @@ then advances to t + h and is part of the FMU state."""
 
 from __future__ import annotations
 
-from quadfmu.models import position
-from quadfmu.models.adapter import CoreAdapter, Var, parameter_rows
-from quadfmu.models.position import MAX_WAYPOINTS, PositionParams
+from ..models import position
+from ..models.adapter import CoreAdapter, Var, parameter_rows
+from ..models.position import MAX_WAYPOINTS, PositionParams
 
 _P = PositionParams()
 

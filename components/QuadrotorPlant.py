@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import math
 
-from quadfmu.models import plant
-from quadfmu.models.adapter import CoreAdapter, Var, parameter_rows
-from quadfmu.models.params import PlantParams
+from ..models import plant
+from ..models.adapter import CoreAdapter, Var, parameter_rows
+from ..models.params import PlantParams
 
 _P = PlantParams()
 MAX_SUBSTEPS = 1_000_000

@@ -6,9 +6,9 @@ from them, over [t_k, t_k+1]. It has no state, so any communication step works."
 
 from __future__ import annotations
 
-from quadfmu.models import controller
-from quadfmu.models.adapter import CoreAdapter, Var, parameter_rows
-from quadfmu.models.params import ControllerParams
+from ..models import controller
+from ..models.adapter import CoreAdapter, Var, parameter_rows
+from ..models.params import ControllerParams
 
 _P = ControllerParams()
 

@@ -9,8 +9,8 @@ error source zero it passes the plant's values through unchanged."""
 
 from __future__ import annotations
 
-from quadfmu.models import sensors
-from quadfmu.models.adapter import CoreAdapter, Var, parameter_rows
+from ..models import sensors
+from ..models.adapter import CoreAdapter, Var, parameter_rows
 
 _P = sensors.SensorParams()
 

@@ -7,8 +7,8 @@ randomness comes from one generator seeded by ``seed``; the FMU state includes i
 
 from __future__ import annotations
 
-from quadfmu.models import wind
-from quadfmu.models.adapter import CoreAdapter, Var, parameter_rows
+from ..models import wind
+from ..models.adapter import CoreAdapter, Var, parameter_rows
 
 _P = wind.default_scenario_wind()
 

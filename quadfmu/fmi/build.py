@@ -3,9 +3,11 @@
 Each FMU is built from its component in ``components/`` (the variable table and the model
 hooks) and an entry module that the build writes (:func:`entry_script`): the component behind
 the FMI 2.0 front end (PythonFMU 0.7.0, :mod:`quadfmu.models.slave`) or the FMI 3.0 one
-(pythonfmu3 0.3.4, :mod:`quadfmu.models.slave3`). The resources bundle the entry module,
-the component as ``quadfmu_components/<Model>.py``, and the shipped part of the package:
-``quadfmu/__init__.py`` and the whole ``quadfmu/models/`` folder, nothing else.
+(pythonfmu3 0.3.4, :mod:`quadfmu.models.slave3`). The resources bundle the entry module
+and the build's package ``quadfmu_<build>/`` (:func:`build_id`): the shipped part of the
+package (``quadfmu/__init__.py`` and the whole ``quadfmu/models/`` folder) and the components
+(``components/``), nothing else; both are named after a digest of that code, so that FMUs of
+two builds run side by side in one process (docs/interop.md, "Builds side by side").
 :mod:`quadfmu.fmi.packaging` then finishes each model description, puts the native loader of
 :mod:`quadfmu.fmi.loader` in front of PythonFMU's (or pythonfmu3's) Linux binary, so that the
 FMU loads in C hosts too, and gives it a GUID (FMI 3.0: an instantiation token) derived from
@@ -36,6 +38,7 @@ from quadfmu.fmi.loader import (
 from quadfmu.fmi.packaging import (
     ALL_FMUS,
     COMPONENT_DIR,
+    COMPONENTS_SUBPACKAGE,
     FLAGS,
     ROOT,
     SYSTEMS,
@@ -82,56 +85,112 @@ def shipped_files() -> list[Path]:
     return [f.relative_to(PACKAGE_DIR.parent) for f in files]
 
 
-def _stage_runtime(dest: Path) -> Path:
-    """Copy the shipped files into dest/quadfmu (no studies, no host code, no caches)."""
+def component_files() -> list[Path]:
+    """The components of the build (``components/*.py``), by name."""
+    return sorted(COMPONENT_DIR.glob("*.py"))
+
+
+def build_id() -> str:
+    """The name of this build's code: 16 hex digits of the SHA-256 of every file the FMUs
+    bundle of the project (:func:`shipped_files` and :func:`component_files`, names and bytes).
+
+    Every FMU of one build bundles these files, byte for byte, as the package
+    ``quadfmu_<build_id>`` (FMI 3.0: ``quadfmu_fmi3_<build_id>``, :func:`package_name`), and its
+    entry module is named after the build too (:func:`entry_module`): a process that loads FMUs
+    of two builds gets two packages under two names, each FMU running its own build's code, and
+    the FMUs of one build (and FMI version) share one."""
+    digest = hashlib.sha256()
+    files = [(rel.as_posix(), PACKAGE_DIR.parent / rel) for rel in shipped_files()]
+    files += [(f"{COMPONENTS_SUBPACKAGE}/{f.name}", f) for f in component_files()]
+    for name, path in files:
+        data = path.read_bytes()
+        digest.update(f"{name}\0{len(data)}\0".encode() + data)
+    return digest.hexdigest()[:16]
+
+
+ENTRY_SUFFIX = {"2.0": "", "3.0": "_fmi3"}
+"""The entry module of an FMU is ``<Model><suffix>_<build>.py`` (:func:`entry_module`):
+PythonFMU's binaries import it by the name in ``resources/slavemodule.txt``, and a process that
+runs both versions of a model, or two builds of it, must not get one for another from
+``sys.modules``."""
+_FRONT_ENDS = {"2.0": ("models.slave", "CoreSlave"),
+               "3.0": ("models.slave3", "CoreSlave3, _front.Fmi3Slave")}
+
+
+def package_name(fmi: str = "2.0", build: str | None = None) -> str:
+    """The name the FMI ``fmi`` FMUs of build ``build`` (default: this tree's, :func:`build_id`)
+    import their bundled code by: ``quadfmu/__init__.py``, ``quadfmu/models/`` and the
+    components. One per FMI version: each version's front end imports its own PythonFMU
+    runtime, and is imported only by that version's FMUs, so an FMI 2.0 FMU whose folder a host
+    deleted must not be where an FMI 3.0 FMU of the build looks for ``models/slave3.py``."""
+    if fmi not in _FRONT_ENDS:
+        raise BuildError(f"unknown FMI version {fmi!r}; known: {', '.join(_FRONT_ENDS)}")
+    return f"{PACKAGE_DIR.name}{ENTRY_SUFFIX[fmi]}_{build or build_id()}"
+
+
+_COMPONENTS_INIT = (
+    '"""The components of this build (written by quadfmu\'s build), all imported with the package,\n'
+    'as the models are (quadfmu/models/__init__.py): an FMU of this build whose folder a host\n'
+    'deleted leaves none of them to be looked for there by a later FMU of the same build."""\n\n')
+
+
+def _stage_package(dest: Path, fmi: str) -> Path:
+    """The package every FMI ``fmi`` FMU of this build bundles, in ``dest/<package_name(fmi)>``:
+    the shipped files (no studies, no host code, no caches) and the components, with an
+    ``__init__`` that imports them all."""
+    pkg = dest / package_name(fmi)
     for rel in shipped_files():
-        target = dest / rel
+        target = pkg / rel.relative_to(PACKAGE_DIR.name)
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(PACKAGE_DIR.parent / rel, target)
-    return dest / PACKAGE_DIR.name
+    comps = pkg / COMPONENTS_SUBPACKAGE
+    comps.mkdir()
+    for f in component_files():
+        shutil.copy2(f, comps / f.name)
+    names = ", ".join(f.stem for f in component_files())
+    (comps / "__init__.py").write_text(f"{_COMPONENTS_INIT}from . import {names}  # noqa: F401\n")
+    return pkg
 
 
-COMPONENTS_PACKAGE = "quadfmu_components"
-"""The name the components go under in an FMU's resources (a namespace package)."""
-ENTRY_SUFFIX = {"2.0": "", "3.0": "_fmi3"}
-"""The entry module of an FMU is ``<Model><suffix>.py``: PythonFMU's binaries import it by
-name, and a process that runs both versions of a model must not get one for the other from
-``sys.modules``."""
-_FRONT_ENDS = {"2.0": ("quadfmu.models.slave", "CoreSlave"),
-               "3.0": ("quadfmu.models.slave3", "CoreSlave3, _front.Fmi3Slave")}
+def entry_module(model: str, fmi: str = "2.0", build: str | None = None) -> str:
+    """The name of the entry module of ``model``'s FMU for FMI ``fmi`` of build ``build``."""
+    if fmi not in _FRONT_ENDS:
+        raise BuildError(f"unknown FMI version {fmi!r}; known: {', '.join(_FRONT_ENDS)}")
+    return f"{model}{ENTRY_SUFFIX[fmi]}_{build or build_id()}"
 
 
-def entry_script(model: str, fmi: str = "2.0") -> str:
+def entry_script(model: str, fmi: str = "2.0", build: str | None = None) -> str:
     """The entry module of ``model``'s FMU for FMI version ``fmi``: one class, the component
-    behind the front end, and no other class at module level (PythonFMU 0.7.0's binary picks
-    the class by scanning the module's classes for Fmi2Slave; pythonfmu3's by a line
-    ``class X(...Fmi3Slave...):``)."""
+    behind the front end, both from the build's package (:func:`package_name`), and no other
+    class at module level (PythonFMU 0.7.0's binary picks the class by scanning the module's
+    classes for Fmi2Slave; pythonfmu3's by a line ``class X(...Fmi3Slave...):``). It also
+    names the build's ``_take_created`` (:mod:`quadfmu.models.adapter`), the hand-off of a new
+    instance to the native loader's direct calls, which must take it from the module that
+    ``resources/slavemodule.txt`` names: there is no ``quadfmu.models.adapter`` of the FMU's
+    build in the process."""
     if fmi not in _FRONT_ENDS:
         raise BuildError(f"unknown FMI version {fmi!r}; known: {', '.join(_FRONT_ENDS)}")
     module, bases = _FRONT_ENDS[fmi]
+    package = package_name(fmi, build)
     pin = ("_front.pin_entry_module(globals())  # PythonFMU 0.7.0 releases this dict once per "
            "fmi2Instantiate\n\n\n" if fmi == "2.0" else "\n\n")
     return (f'"""{model} as an FMI {fmi} co-simulation FMU: the component of components/{model}.py '
-            f'behind\nthe FMI {fmi} front end {module} (written by quadfmu\'s build)."""\n\n'
-            f"import {COMPONENTS_PACKAGE}.{model} as _component\n"
-            f"import {module} as _front\n\n{pin}"
+            f'behind\nthe FMI {fmi} front end quadfmu.{module}, both of the build {package} '
+            f'(written by\nquadfmu\'s build)."""\n\n'
+            f"import {package}.{COMPONENTS_SUBPACKAGE}.{model} as _component\n"
+            f"import {package}.{module} as _front\n"
+            f"from {package}.models.adapter import _take_created  # noqa: F401 - the native loader's\n\n{pin}"
             f"class {model}(_component.{model}, _front.{bases}):\n"
             f'    """{model} (FMI {fmi})."""\n')
 
 
-def _stage(tmp_path: Path, model: str, fmi: str) -> tuple[Path, list[Path]]:
-    """The entry script and the project files of one FMU, in ``tmp_path``."""
-    pkg = _stage_runtime(tmp_path / "stage")
-    comps = tmp_path / COMPONENTS_PACKAGE  # beside the script: PythonFMU's builder imports it
-    comps.mkdir()
-    shutil.copy2(COMPONENT_DIR / f"{model}.py", comps / f"{model}.py")
-    script = tmp_path / f"{model}{ENTRY_SUFFIX[fmi]}.py"
+def _stage(tmp_path: Path, model: str, fmi: str) -> tuple[Path, Path]:
+    """The entry script and the build's package of one FMU, side by side in ``tmp_path``
+    (PythonFMU's builder imports the script, which imports the package)."""
+    pkg = _stage_package(tmp_path, fmi)
+    script = tmp_path / f"{entry_module(model, fmi)}.py"
     script.write_text(entry_script(model, fmi))
-    return script, [pkg, comps]
-
-
-_ENTRY_IMPORTS = (*(module for module, _ in _FRONT_ENDS.values()), "quadfmu_components")
-"""What an entry script imports (:func:`entry_script`): the front ends hold PythonFMU's classes."""
+    return script, pkg
 
 
 def build_fmu(component: str, out_dir: Path, stop_time: float = STOP_TIME,
@@ -147,14 +206,14 @@ def build_fmu(component: str, out_dir: Path, stop_time: float = STOP_TIME,
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="quadfmu_build_") as tmp:
         tmp_path = Path(tmp)
-        script, project = _stage(tmp_path, model, "2.0")
+        script, pkg = _stage(tmp_path, model, "2.0")
         # the installed PythonFMU, not an FMU's bundled copy (no binaries) that a run in this
-        # process left in sys.modules
+        # process left in sys.modules, with the script and the package of this build
         try:
-            with installed_modules(("pythonfmu",), (script.stem, *_ENTRY_IMPORTS)):
+            with installed_modules(("pythonfmu",), (script.stem, pkg.name)):
                 from pythonfmu import FmuBuilder
 
-                raw = FmuBuilder.build_FMU(script, dest=tmp_path / "out", project_files=project, **FLAGS)
+                raw = FmuBuilder.build_FMU(script, dest=tmp_path / "out", project_files=[pkg], **FLAGS)
         except Exception as err:  # PythonFMU raises plain exceptions
             raise BuildError(f"PythonFMU could not build {model}: {err}") from err
         target = out_dir / f"{model}.fmu"
@@ -176,15 +235,15 @@ def build_fmu3(component: str, out_dir: Path, stop_time: float = STOP_TIME,
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="quadfmu_build3_") as tmp:
         tmp_path = Path(tmp)
-        script, project = _stage(tmp_path, model, "3.0")
+        script, pkg = _stage(tmp_path, model, "3.0")
         try:
             # the flags are set again, whole, by fix_model_description3 (pythonfmu3 writes
             # canHandleVariableCommunicationStepSize from another option's value); the installed
             # pythonfmu3, as for build_fmu
-            with installed_modules(("pythonfmu3",), (script.stem, *_ENTRY_IMPORTS)):
+            with installed_modules(("pythonfmu3",), (script.stem, pkg.name)):
                 from pythonfmu3 import FmuBuilder
 
-                raw = FmuBuilder.build_FMU(script, dest=tmp_path / "out", project_files=project)
+                raw = FmuBuilder.build_FMU(script, dest=tmp_path / "out", project_files=[pkg])
         except Exception as err:  # pythonfmu3 raises plain exceptions
             raise BuildError(f"pythonfmu3 could not build {model}: {err}") from err
         target = out_dir / f"{model}.fmu"

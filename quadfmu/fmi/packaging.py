@@ -220,12 +220,20 @@ def installed_modules(names: tuple[str, ...], dependents: tuple[str, ...] = ()):
                 setattr(sys.modules[parent], child, module)
 
 
+COMPONENTS_SUBPACKAGE = "components"
+"""Where the components go in the package: an FMU bundles them as
+``quadfmu_<build>/components/`` (:mod:`quadfmu.fmi.build`); the host imports them from
+``components/`` as ``quadfmu.components.<Model>``. They import the models relatively
+(``from ..models import wind``), so each gets the models of the package it is imported with."""
+
+
 def load_component(model: str) -> ModuleType:
-    """Import ``components/<model>.py`` (for its variable table)."""
+    """Import ``components/<model>.py`` (for its variable table) as
+    ``quadfmu.components.<model>``: its relative imports give the host's ``quadfmu.models``."""
     path = COMPONENT_DIR / f"{model}.py"
     if not path.is_file():
         raise BuildError(f"component source {path} does not exist")
-    name = f"_quadfmu_component_{model}"
+    name = f"quadfmu.{COMPONENTS_SUBPACKAGE}.{model}"
     if name in sys.modules:
         return sys.modules[name]
     spec = importlib.util.spec_from_file_location(name, path)

@@ -16,7 +16,7 @@ FMUs of its version): an FMI tool's embedded interpreter needs no package
 # look for it in the deleted folder and fail in fmi2Instantiate. Loaded here, every module is
 # in memory before any folder can go. (The front ends, slave.py and slave3.py, import PythonFMU
 # or pythonfmu3: each FMU's entry module imports its own, and it is loaded whole the first time.)
-from quadfmu.models import (  # noqa: E402, F401
+from . import (  # noqa: E402, F401
     actuators,
     adapter,
     controller,

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 
-from quadfmu.models.errors import SimulationError
+from .errors import SimulationError
 
 _sqrt = math.sqrt
 _INF = math.inf

@@ -63,8 +63,8 @@ import weakref
 from collections.abc import Callable
 from typing import Any, ClassVar, NamedTuple
 
-from quadfmu import __version__
-from quadfmu.models.errors import InputError, ParameterError, QuadFmuError
+from .. import __version__
+from .errors import InputError, ParameterError, QuadFmuError
 
 
 class Var(NamedTuple):

@@ -25,9 +25,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from quadfmu.models.errors import InputError
-from quadfmu.models.params import ControllerParams
-from quadfmu.models.trajectory import CubicSegment
+from .errors import InputError
+from .params import ControllerParams
+from .trajectory import CubicSegment
 
 MEASUREMENT_NAMES = ("phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot")
 """The measurements from the plant, the first inputs of :meth:`RobustIDC.compute`."""

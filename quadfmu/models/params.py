@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
-from quadfmu.models.errors import ParameterError
+from .errors import ParameterError
 
 G_STANDARD = 9.81
 """Gravity acceleration used by default everywhere (m/s^2)."""

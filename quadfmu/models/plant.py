@@ -31,11 +31,11 @@ from __future__ import annotations
 
 import math
 
-from quadfmu.models.actuators import EXTRA_STATE_NAMES, active, initial_extra
-from quadfmu.models.actuators import constants as motor_constants
-from quadfmu.models.actuators import step as motors_step
-from quadfmu.models.errors import InputError, SimulationError
-from quadfmu.models.params import PlantParams
+from .actuators import EXTRA_STATE_NAMES, active, initial_extra
+from .actuators import constants as motor_constants
+from .actuators import step as motors_step
+from .errors import InputError, SimulationError
+from .params import PlantParams
 
 INPUT_NAMES = ("Omega1", "Omega2", "Omega3", "Omega4", "wind_x", "wind_y", "wind_z",
                "tau_wind_x", "tau_wind_y", "tau_wind_z")

@@ -40,9 +40,9 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from quadfmu.models.errors import InputError, ParameterError
-from quadfmu.models.params import G_STANDARD, check_finite
-from quadfmu.models.trajectory import FigureEight, PathSample, Vec3, WaypointPath
+from .errors import InputError, ParameterError
+from .params import G_STANDARD, check_finite
+from .trajectory import FigureEight, PathSample, Vec3, WaypointPath
 
 INPUT_NAMES = ("x", "y", "z", "vx", "vy", "vz", "psi")
 """The position controller's inputs (plant outputs), in the order of :meth:`PositionController.step`."""

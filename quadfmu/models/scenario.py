@@ -13,11 +13,11 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from quadfmu.models.errors import ParameterError
-from quadfmu.models.params import ControllerParams, PlantParams, with_overrides
-from quadfmu.models.position import FLIGHT_KD, PositionParams
-from quadfmu.models.sensors import SensorParams
-from quadfmu.models.wind import MODERATE_W20, WindParams, default_scenario_wind
+from .errors import ParameterError
+from .params import ControllerParams, PlantParams, with_overrides
+from .position import FLIGHT_KD, PositionParams
+from .sensors import SensorParams
+from .wind import MODERATE_W20, WindParams, default_scenario_wind
 
 COMPONENTS = ("plant", "controller", "wind")
 FLIGHT_COMPONENTS = COMPONENTS + ("position",)

@@ -47,9 +47,9 @@ import random
 from collections import deque
 from dataclasses import dataclass
 
-from quadfmu.models.errors import InputError, ParameterError
-from quadfmu.models.params import G_STANDARD, check_finite
-from quadfmu.models.plant import COS_THETA_FLOOR, euler_to_quaternion
+from .errors import InputError, ParameterError
+from .params import G_STANDARD, check_finite
+from .plant import COS_THETA_FLOOR, euler_to_quaternion
 
 INPUT_NAMES = ("phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot", "p", "q", "r",
                "vx", "vy", "vz")

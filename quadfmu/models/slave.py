@@ -22,7 +22,7 @@ from typing import Any, ClassVar
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 
-from quadfmu.models.adapter import (  # noqa: F401 - the names components and hosts used from here
+from .adapter import (  # noqa: F401 - the names components and hosts used from here
     ERROR,
     INITIALIZATION,
     INSTANTIATED,

@@ -37,7 +37,7 @@ from pythonfmu3 import (
     Int32,
 )
 
-from quadfmu.models.adapter import (
+from .adapter import (
     ERROR,
     INITIALIZATION,
     INSTANTIATED,

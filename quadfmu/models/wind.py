@@ -79,7 +79,7 @@ import math
 import random
 from dataclasses import dataclass, fields
 
-from quadfmu.models.errors import ParameterError, QuadFmuError
+from .errors import ParameterError, QuadFmuError
 
 __all__ = [
     "OUTPUT_NAMES",

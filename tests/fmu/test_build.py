@@ -14,7 +14,7 @@ from fmpy.ssp.ssd import read_ssd
 from fmpy.validation import validate_fmu
 from lxml import etree
 
-from quadfmu.fmi.build import shipped_files
+from quadfmu.fmi.build import build_id, component_files, package_name, shipped_files
 from quadfmu.fmi.packaging import CONNECTIONS
 from quadfmu.models.controller import RobustIDC
 from quadfmu.models.params import ControllerParams, PlantParams
@@ -83,10 +83,13 @@ def test_controller_exposes_its_analysis_signals_and_sliding_coefficients(built)
 def test_fmus_bundle_only_the_runtime_part_of_the_package(built):
     with zipfile.ZipFile(built.fmus["plant"]) as zf:
         names = zf.namelist()
-    bundled = sorted(n[len("resources/"):] for n in names if n.startswith("resources/quadfmu/"))
-    assert bundled == sorted(p.as_posix() for p in shipped_files())
-    assert bundled and all(n.startswith(("quadfmu/models/", "quadfmu/__init__.py")) for n in bundled)
-    assert "resources/QuadrotorPlant.py" in names
+    package = f"resources/{package_name()}/"
+    bundled = sorted(n[len(package):] for n in names if n.startswith(package))
+    shipped = [p.relative_to("quadfmu").as_posix() for p in shipped_files()]
+    components = [f"components/{f.name}" for f in component_files()] + ["components/__init__.py"]
+    assert bundled == sorted(shipped + components)
+    assert bundled and all(n.startswith(("models/", "__init__.py", "components/")) for n in bundled)
+    assert f"resources/QuadrotorPlant_{build_id()}.py" in names
     assert any(n.startswith("binaries/linux64/") for n in names)
 
 

@@ -24,6 +24,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
 import quadfmu.fmi.instance as instance
+from quadfmu.fmi.build import entry_module
 from quadfmu.fmi.instance import Message
 from quadfmu.models.params import PlantParams, with_overrides
 from quadfmu.models.plant import OUTPUT_NAMES, Quadrotor
@@ -406,7 +407,7 @@ def test_many_failing_instances_do_not_wear_out_the_shared_class(fmus):
     u = fmus["plant"]
     warm = u.start("plant_warm")
     u.free(warm)
-    cls = sys.modules["QuadrotorPlant"].QuadrotorPlant
+    cls = sys.modules[entry_module("QuadrotorPlant")].QuadrotorPlant
     gc.collect()
     before = sys.getrefcount(cls)
     for i in range(40):

@@ -33,7 +33,7 @@ from fmpy.fmi3 import FMU3Slave
 from lxml import etree
 
 from quadfmu.engine import simulate_direct
-from quadfmu.fmi.build import FMI3_DIR, build_fmu3, entry_script
+from quadfmu.fmi.build import FMI3_DIR, build_fmu3, entry_script, package_name
 from quadfmu.fmi.loader import (
     CONTAINER_INNER,
     CONTAINER_RUNTIME,
@@ -166,9 +166,11 @@ def test_units_starts_dependencies_and_time_come_from_the_tables(fmus3):
 def test_the_entry_modules_hold_no_logic_of_their_own():
     """One adapter layer, two front ends: an FMU's entry module is one class line over the
     component and the front end, for either version."""
-    for fmi, front in (("2.0", "quadfmu.models.slave"), ("3.0", "quadfmu.models.slave3")):
+    for fmi, front in (("2.0", "models.slave"), ("3.0", "models.slave3")):
         code = entry_script("QuadrotorPlant", fmi)
-        assert f"import quadfmu_components.QuadrotorPlant as _component\nimport {front} as _front" in code
+        package = package_name(fmi)
+        assert (f"import {package}.components.QuadrotorPlant as _component\n"
+                f"import {package}.{front} as _front") in code
         assert len(re.findall(r"^class ", code, re.M)) == 1 and "def " not in code
     assert re.search(r"^class (\w+)\(([^)]*\bFmi3Slave(?:Base)?\b[^)]*)\)\s*:", entry_script("Wind", "3.0"),
                      re.M)  # the line pythonfmu3's binary looks for

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from fmpy import simulate_fmu
 
+from quadfmu.fmi.build import package_name
 from quadfmu.models.controller import OUTPUT_NAMES as CTRL_OUT
 from quadfmu.models.controller import RobustIDC
 from quadfmu.models.params import ControllerParams, PlantParams
@@ -86,10 +87,10 @@ def test_fmu_runs_its_bundled_copy_of_the_core(built, tmp_path):
     code = (
         "import sys, json; from fmpy import simulate_fmu\n"
         f"simulate_fmu({str(built.fmus['plant'])!r}, stop_time=0.01, output_interval=0.001)\n"
-        "print(json.dumps(sys.modules['quadfmu'].__file__))\n")
+        f"print(json.dumps(sys.modules[{package_name()!r}].__file__))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     path = json.loads(out.stdout.strip().splitlines()[-1])
-    assert "/resources/quadfmu/" in path, path
+    assert f"/resources/{package_name()}/" in path, path
 
 
 def test_in_process_run_equals_the_core_too(built):
