@@ -19,6 +19,7 @@ FMUs of its version): an FMI tool's embedded interpreter needs no package
 from . import (  # noqa: E402, F401
     actuators,
     adapter,
+    clock,
     controller,
     errors,
     params,

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 
+from .clock import window
 from .errors import SimulationError
 
 _sqrt = math.sqrt
@@ -69,8 +70,9 @@ def constants(pr) -> tuple:
     m = pr.m
     ix, iy, iz = pr.Ix, pr.Iy, pr.Iz
     kmx, kmy, kmz = pr.Kmx, pr.Kmy, pr.Kmz
-    return (pr.fault_time, pr.eff1, pr.eff2, pr.eff3, pr.eff4, pr.motor_Omega_min, pr.motor_Omega_max,
-            pr.motor_slew_max, lag, 1.0 / tau if lag else 0.0, pr.b / m, pr.d * pr.b, pr.k, pr.Jp,
+    return (window(pr.fault_time)[0], pr.eff1, pr.eff2, pr.eff3, pr.eff4, pr.motor_Omega_min,
+            pr.motor_Omega_max, pr.motor_slew_max, lag, 1.0 / tau if lag else 0.0, pr.b / m, pr.d * pr.b,
+            pr.k, pr.Jp,
             ix, iy, iz, (iz - iy), (ix - iz), (iy - ix), kmx, kmy, kmz, pr.drag_body_rates,
             kmx != 0.0 or kmy != 0.0 or kmz != 0.0, not pr.on_stand, pr.Kdx / m, pr.Kdy / m,
             pr.Kdz / m, pr.g)
@@ -100,7 +102,7 @@ def step(pr, state: list[float], extra: list[float], inputs, n: int, dt: float,
     c3 = omax if omax != 0.0 and o3 > omax else omin if o3 < omin else o3
     c4 = omax if omax != 0.0 and o4 > omax else omin if o4 < omin else o4
     w1, w2, w3, w4, clock = extra
-    if not clock + 1e-9 * max(1.0, abs(clock)) >= fault_time:
+    if not clock >= fault_time:  # the earliest time that counts as the fault's (constants)
         eff1 = eff2 = eff3 = eff4 = 1.0
     floor2 = 1e-18  # COS_THETA_FLOOR squared, as in the plant's own RK4
     rated = lag and slew != 0.0

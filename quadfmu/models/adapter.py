@@ -64,6 +64,7 @@ from collections.abc import Callable
 from typing import Any, ClassVar, NamedTuple
 
 from .. import __version__
+from .clock import TIME_TOLERANCE
 from .errors import InputError, ParameterError, QuadFmuError
 
 
@@ -141,13 +142,11 @@ def _compensate_pythonfmu(slave: Any, instance_alive: bool = True) -> None:
 
 
 _isfinite = math.isfinite
-TIME_TOLERANCE = 1e-9
-"""Relative tolerance on the communication point: |t - t_expected| <= 1e-9 max(1, |t|)."""
 MAX_STEP_SIZE = 10.0
 """Largest communication step an FMU accepts (s); larger ones are refused."""
 INSTANTIATED, INITIALIZATION, STEPPING, TERMINATED, ERROR = (
     "instantiated", "initializationMode", "slaveInitialized", "terminated", "error")
-STATE_FORMAT = 2
+STATE_FORMAT = 3
 """Version of the FMU state's layout."""
 START_TIME_VR = 0x7FFFFFF0
 """A value reference no model description declares: the FMI 3.0 native loader sets it, in the
@@ -251,6 +250,7 @@ class CoreAdapter:
         self._initializing = True
         self._phase = INSTANTIATED
         self._t_next = 0.0
+        self._clock = (0.0, math.nan, 0)  # the steps' own time: base + k * h (do_step)
         self._h_vetted = math.nan  # vet the next step whatever its size
         _LIVE.add(self)
         self._params_dirty = True
@@ -501,6 +501,7 @@ class CoreAdapter:
             raise StateError(text)
         self._t_start = float(start_time)
         self._t_next = self._t_start
+        self._clock = (self._t_start, math.nan, 0)
         self._stale = True
 
     @_guarded
@@ -517,6 +518,7 @@ class CoreAdapter:
         self._initializing = False
         self._phase = STEPPING
         self._t_next = self._t_start
+        self._clock = (self._t_start, math.nan, 0)
 
     @_guarded
     def terminate(self) -> None:
@@ -534,6 +536,19 @@ class CoreAdapter:
                 if why is not None:
                     return self._refuse_step(why)
                 self._h_vetted = step_size
+            # The step's time is this FMU's own, t_next (the host's is within the tolerance of
+            # it, or the step was refused above): base + k * h over steps of one size h, as the
+            # project's master counts, so that a host that sums its steps (t += h, as Ecos
+            # does) gives the same numbers as one that multiplies (docs/interop.md, "The host's
+            # clock"). A step size within the tolerance of h is h; another starts a new count
+            # where the last step ended.
+            current_time = t_next
+            base, h, k = self._clock
+            if step_size != h:
+                if abs(step_size - h) <= TIME_TOLERANCE * h:  # False while h is NaN
+                    step_size = h
+                else:
+                    base, h, k = current_time, step_size, 0
             if self._params_dirty or self._stale:
                 self._refresh()
             # _inputs() without its call on the usual path (a contiguous run, or no input)
@@ -557,7 +572,8 @@ class CoreAdapter:
                 v = self._values
                 for vr, y in zip(self._out_vrs, outs):
                     v[vr] = y
-            self._t_next = current_time + step_size
+            self._clock = (base, h, k + 1)
+            self._t_next = base + (k + 1) * h
             return self.STEP_DONE
         except BaseException:
             _compensate_pythonfmu(self)
@@ -569,7 +585,7 @@ class CoreAdapter:
         return {"fmu": type(self).__name__, "version": __version__, "format": STATE_FORMAT,
                 "values": list(self._values), "core": self._core_state(),
                 "initializing": self._initializing, "t_start": self._t_start,
-                "phase": self._phase, "t_next": self._t_next}
+                "phase": self._phase, "t_next": self._t_next, "clock": list(self._clock)}
 
     @classmethod
     def _state_problem(cls, state: Any) -> str | None:
@@ -581,7 +597,7 @@ class CoreAdapter:
         if state.get("version") != __version__ or state.get("format") != STATE_FORMAT:
             return (f"it was saved by {cls.__name__} {state.get('version')} (state format "
                     f"{state.get('format')}), this is {__version__} (format {STATE_FORMAT})")
-        missing = [k for k in ("values", "core", "initializing", "t_start", "phase", "t_next")
+        missing = [k for k in ("values", "core", "initializing", "t_start", "phase", "t_next", "clock")
                    if k not in state]
         if missing:
             return f"it lacks {', '.join(missing)}"
@@ -635,6 +651,8 @@ class CoreAdapter:
         self._stale = self._initializing
         self._phase = _PHASES[state["phase"]]  # the module's own strings: compared with `is`
         self._t_next = float(state["t_next"])
+        base, h, k = state["clock"]
+        self._clock = (float(base), float(h), int(k))
         self._h_vetted = math.nan  # vet the next step whatever its size
 
 

@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .clock import window
 from .errors import InputError
 from .params import ControllerParams
 from .trajectory import CubicSegment
@@ -147,8 +148,11 @@ class RobustIDC:
         # constants of compute(), taken once (the parameters are frozen)
         gx, gy, gz = self.gains
         self._gains = (gx.a, gx.b, gx.kd, gx.kp, gy.a, gy.b, gy.kd, gy.kp, gz.a, gz.b, gz.kd, gz.kp)
+        # (t0, t1, ...) with t0 as its window's latest and t1 as its window's earliest time: a
+        # time that counts as an end (quadfmu.models.clock) is the end, as in CubicSegment
         self._cubics = tuple((c.t0, c.t1, c.start, c.end, c.t1 - c.t0, c.end - c.start,
-                              (c.t1 - c.t0) * (c.t1 - c.t0)) for c in self.references)
+                              (c.t1 - c.t0) * (c.t1 - c.t0), window(c.t0)[1], window(c.t1)[0])
+                             for c in self.references)
         self._mixer = (p.b, p.k, p.d * p.b, p.Omega_min * p.Omega_min, p.Omega_max * p.Omega_max)
         self._switches = (p.external_references, p.tilt_compensation, p.robust_mode, p.rho, p.epsilon,
                           p.exact_compensation, p.Ix, p.Iy, p.Iz)
@@ -180,30 +184,30 @@ class RobustIDC:
             rx, ry, rz, drx, dry, drz, ddrx, ddry, ddrz, thrust = commands
         else:
             # the three CubicSegment references, written out (the same operations)
-            (t0, t1, start, end, span, delta, span2), cy, cz = self._cubics
-            if t <= t0:
+            (t0, t1, start, end, span, delta, span2, up_to, from_), cy, cz = self._cubics
+            if t <= up_to:
                 rx, drx, ddrx = start, 0.0, 0.0
-            elif t >= t1:
+            elif t >= from_:
                 rx, drx, ddrx = end, 0.0, 0.0
             else:
                 s = (t - t0) / span
                 rx = start + delta * s * s * (3.0 - 2.0 * s)
                 drx = 6.0 * delta * s * (1.0 - s) / span
                 ddrx = 6.0 * delta * (1.0 - 2.0 * s) / span2
-            t0, t1, start, end, span, delta, span2 = cy
-            if t <= t0:
+            t0, t1, start, end, span, delta, span2, up_to, from_ = cy
+            if t <= up_to:
                 ry, dry, ddry = start, 0.0, 0.0
-            elif t >= t1:
+            elif t >= from_:
                 ry, dry, ddry = end, 0.0, 0.0
             else:
                 s = (t - t0) / span
                 ry = start + delta * s * s * (3.0 - 2.0 * s)
                 dry = 6.0 * delta * s * (1.0 - s) / span
                 ddry = 6.0 * delta * (1.0 - 2.0 * s) / span2
-            t0, t1, start, end, span, delta, span2 = cz
-            if t <= t0:
+            t0, t1, start, end, span, delta, span2, up_to, from_ = cz
+            if t <= up_to:
                 rz, drz, ddrz = start, 0.0, 0.0
-            elif t >= t1:
+            elif t >= from_:
                 rz, drz, ddrz = end, 0.0, 0.0
             else:
                 s = (t - t0) / span

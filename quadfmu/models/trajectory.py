@@ -8,6 +8,8 @@ import math
 from dataclasses import dataclass
 from typing import Tuple  # noqa: UP035  (3.8: see Vec3)
 
+from .clock import window
+
 
 @dataclass(frozen=True)
 class CubicSegment:
@@ -26,9 +28,9 @@ class CubicSegment:
 
     def __call__(self, t: float) -> tuple[float, float, float]:
         """(reference, rate, acceleration) at time t, in rad, rad/s, rad/s^2."""
-        if t <= self.t0:
+        if t <= window(self.t0)[1]:  # a time that counts as t0 (quadfmu.models.clock) is t0
             return self.start, 0.0, 0.0
-        if t >= self.t1:
+        if t >= window(self.t1)[0]:
             return self.end, 0.0, 0.0
         span = self.t1 - self.t0
         s = (t - self.t0) / span

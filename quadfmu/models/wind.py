@@ -79,6 +79,7 @@ import math
 import random
 from dataclasses import dataclass, fields
 
+from .clock import window
 from .errors import ParameterError, QuadFmuError
 
 __all__ = [
@@ -371,6 +372,8 @@ class WindGenerator:
         self._gust_start = p.gust_start
         self._gust_length = p.gust_length
         self._gust_end = p.gust_start + p.gust_length
+        # times that count as the gust's start or end are them (quadfmu.models.clock)
+        self._gust_from, self._gust_full = window(self._gust_start)[0], window(self._gust_end)[0]
         self._gust_rate = math.pi / p.gust_length if p.gust_length > 0.0 else 0.0
         # per-axis torque tuples: (const, step, step_time, sin_amp, omega, phase,
         #                          pulse_amp/2, pulse_start, pulse_end, pulse_rate)
@@ -440,7 +443,7 @@ class WindGenerator:
         return (
             g("const"),
             g("step"),
-            g("step_time"),
+            window(g("step_time"))[0],  # from the step on: a time that counts as it too
             g("sin_amp"),
             _TWO_PI * g("sin_freq"),
             g("sin_phase"),
@@ -537,9 +540,9 @@ class WindGenerator:
         """
         mx, my, mz = self._mean
         if self._gust_on:
-            if t < self._gust_start:
+            if t < self._gust_from:
                 shape = 0.0
-            elif t >= self._gust_end:
+            elif t >= self._gust_full:
                 shape = 1.0
             else:
                 shape = 0.5 * (1.0 - math.cos(self._gust_rate * (t - self._gust_start)))

@@ -5,7 +5,7 @@
  *   fmi2_host <unzipped_fmu_dir> <model_identifier> <guid> <stop_time> <step> <out.csv>
  *             [--outputs VR,VR,...] [--names NAME,NAME,...]
  *             [--set VR=VALUE]... [--input VR=VALUE]... [--set-bool VR=0|1]...
- *             [--logging] [VR=VALUE ...]
+ *             [--logging] [--time] [--sum-time] [VR=VALUE ...]
  *
  *   --outputs    value references of Real variables to record (default: none, only time)
  *   --names      CSV column names for --outputs (default: vr<N>)
@@ -14,6 +14,7 @@
  *   --set-bool   Boolean value set once after fmi2Instantiate
  *   --logging    call fmi2Instantiate with loggingOn = fmi2True
  *   --time       print how long fmi2Instantiate took (wall clock) to stderr
+ *   --sum-time   keep time as a running sum, t += h, and step by h (as Ecos does), not k*h
  *   VR=VALUE     shorthand for --set VR=VALUE
  *
  * The FMU binary is <dir>/binaries/linux64/<model_identifier>.so; the resource location
@@ -217,7 +218,7 @@ int main(int argc, char **argv) {
     fmi2ValueReference *out_vr = NULL;
     char **names = NULL, **out_items = NULL;
     size_t n_out = 0, n_names = 0;
-    int logging = 0, timing = 0;
+    int logging = 0, timing = 0, sum_time = 0;
     for (int i = 7; i < argc; i++) {
         const char *a = argv[i];
         if (!strcmp(a, "--outputs") || !strcmp(a, "--names") || !strcmp(a, "--set") ||
@@ -241,6 +242,8 @@ int main(int argc, char **argv) {
             logging = 1;
         } else if (!strcmp(a, "--time")) {
             timing = 1;
+        } else if (!strcmp(a, "--sum-time")) {
+            sum_time = 1;
         } else if (a[0] != '-' && strchr(a, '=')) {
             add_assignment(&sets, a);
         } else {
@@ -311,16 +314,18 @@ int main(int argc, char **argv) {
     fputc('\n', csv);
 
     double *values = xrealloc(NULL, n_out * sizeof *values);
+    double t_sum = 0.0;
     for (long k = 0;; k++) {
-        const double t = (double)k * h;
+        const double t = sum_time ? t_sum : (double)k * h;
         if (n_out) check(fmi2GetReal(g_comp, out_vr, n_out, values), "fmi2GetReal");
         fprintf(csv, "%.17g", t);
         for (size_t j = 0; j < n_out; j++) fprintf(csv, ",%.17g", values[j]);
         fputc('\n', csv);
         if (k >= nsteps) break;
-        const double t_next = (double)(k + 1) * h;
+        const double t_next = sum_time ? t_sum + h : (double)(k + 1) * h;
+        t_sum += h;
         if (inputs.n) check(fmi2SetReal(g_comp, inputs.vr, inputs.n, inputs.val), "fmi2SetReal(--input)");
-        fmi2Status s = fmi2DoStep(g_comp, t, t_next - t, fmi2True);
+        fmi2Status s = fmi2DoStep(g_comp, t, sum_time ? h : t_next - t, fmi2True);
         if (s == fmi2Discard || s == fmi2Pending) {
             fprintf(stderr, "fmi2_host: fmi2DoStep at t=%.17g returned %s\n", t, status_name(s));
             fclose(csv);
