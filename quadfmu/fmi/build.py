@@ -43,6 +43,7 @@ from quadfmu.fmi.packaging import (
     ROOT,
     SYSTEMS,
     BuildError,
+    SystemDef,
     fix_model_description,
     fix_model_description3,
     installed_modules,
@@ -75,6 +76,11 @@ class BuildResult:
     """System name -> its SSP over the FMI 3.0 FMUs."""
     containers3: dict[str, Path] = field(default_factory=dict)
     """System name -> its FMI 3.0 container FMU of the FMI 3.0 FMUs (``fmus/fmi3/``)."""
+    system_fmus: dict[str, dict[str, Path]] = field(default_factory=dict)
+    """System name -> component name -> the FMU its SSP and container carry: the one built
+    for the system (``fmus/<system>/``, :func:`own_fmus`) or the stand's."""
+    system_fmus3: dict[str, dict[str, Path]] = field(default_factory=dict)
+    """The same for the FMI 3.0 systems (``fmus/fmi3/<system>/``)."""
 
 
 def shipped_files() -> list[Path]:
@@ -152,14 +158,44 @@ def _stage_package(dest: Path, fmi: str) -> Path:
     return pkg
 
 
-def entry_module(model: str, fmi: str = "2.0", build: str | None = None) -> str:
-    """The name of the entry module of ``model``'s FMU for FMI ``fmi`` of build ``build``."""
+def entry_module(model: str, fmi: str = "2.0", build: str | None = None,
+                 system: str | None = None) -> str:
+    """The name of the entry module of ``model``'s FMU for FMI ``fmi`` of build ``build``;
+    ``system``: of the FMU built for that system (:func:`system_starts`)."""
     if fmi not in _FRONT_ENDS:
         raise BuildError(f"unknown FMI version {fmi!r}; known: {', '.join(_FRONT_ENDS)}")
-    return f"{model}{ENTRY_SUFFIX[fmi]}_{build or build_id()}"
+    return f"{model}{ENTRY_SUFFIX[fmi]}{'_' + system if system else ''}_{build or build_id()}"
 
 
-def entry_script(model: str, fmi: str = "2.0", build: str | None = None) -> str:
+def system_starts(component: str, sysdef: SystemDef) -> dict[str, object]:
+    """What ``sysdef`` sets on ``component`` (:attr:`SystemDef.parameters`), typed as the
+    component's table: the start values of the component's FMU built for that system."""
+    rows = {row.name: row for row in load_component(ALL_FMUS[component]).VARIABLES}
+    out = {}
+    for key, value in sysdef.parameters.items():
+        comp, _, name = key.partition(".")
+        if comp == component:
+            if name not in rows or rows[name].causality != "parameter":
+                raise BuildError(f"system {sysdef.name} sets {key}, which is not a parameter")
+            out[name] = type(rows[name].start)(value)
+    return out
+
+
+def own_fmus(sysdef: SystemDef) -> tuple[str, ...]:
+    """The components of ``sysdef`` that get an FMU of their own, built for it: those whose
+    parameters it sets, and all of them when its stop time is not the components' default (each
+    FMU declares its system's DefaultExperiment). The others are the stand's FMUs.
+
+    So every system runs right from its FMUs' own values, in a tool that applies no parameter
+    set (FMPy's ``simulate_ssp`` reads none; Ecos applies one only when named): the flight's
+    plant is off the stand by default (docs/interop.md, "Systems in other SSP tools")."""
+    if sysdef.stop_time != STOP_TIME:
+        return tuple(sysdef.components)
+    return tuple(c for c in sysdef.components if system_starts(c, sysdef))
+
+
+def entry_script(model: str, fmi: str = "2.0", build: str | None = None,
+                 system: str | None = None, starts: dict[str, object] | None = None) -> str:
     """The entry module of ``model``'s FMU for FMI version ``fmi``: one class, the component
     behind the front end, both from the build's package (:func:`package_name`), and no other
     class at module level (PythonFMU 0.7.0's binary picks the class by scanning the module's
@@ -167,7 +203,8 @@ def entry_script(model: str, fmi: str = "2.0", build: str | None = None) -> str:
     names the build's ``_take_created`` (:mod:`quadfmu.models.adapter`), the hand-off of a new
     instance to the native loader's direct calls, which must take it from the module that
     ``resources/slavemodule.txt`` names: there is no ``quadfmu.models.adapter`` of the FMU's
-    build in the process."""
+    build in the process. ``system`` and ``starts``: the FMU of ``model`` built for that system,
+    whose class carries its values (``STARTS``, :class:`quadfmu.models.adapter.CoreAdapter`)."""
     if fmi not in _FRONT_ENDS:
         raise BuildError(f"unknown FMI version {fmi!r}; known: {', '.join(_FRONT_ENDS)}")
     module, bases = _FRONT_ENDS[fmi]
@@ -181,32 +218,46 @@ def entry_script(model: str, fmi: str = "2.0", build: str | None = None) -> str:
             f"import {package}.{module} as _front\n"
             f"from {package}.models.adapter import _take_created  # noqa: F401 - the native loader's\n\n{pin}"
             f"class {model}(_component.{model}, _front.{bases}):\n"
-            f'    """{model} (FMI {fmi})."""\n')
+            f'    """{model} (FMI {fmi}{", for the system " + system if system else ""})."""\n'
+            + (f"\n    STARTS = {dict(sorted((starts or {}).items()))!r}\n" if system else ""))
 
 
-def _stage(tmp_path: Path, model: str, fmi: str) -> tuple[Path, Path]:
+def _stage(tmp_path: Path, model: str, fmi: str, system: str | None = None,
+           starts: dict[str, object] | None = None) -> tuple[Path, Path]:
     """The entry script and the build's package of one FMU, side by side in ``tmp_path``
     (PythonFMU's builder imports the script, which imports the package)."""
     pkg = _stage_package(tmp_path, fmi)
-    script = tmp_path / f"{entry_module(model, fmi)}.py"
-    script.write_text(entry_script(model, fmi))
+    script = tmp_path / f"{entry_module(model, fmi, system=system)}.py"
+    script.write_text(entry_script(model, fmi, system=system, starts=starts))
     return script, pkg
 
 
-def build_fmu(component: str, out_dir: Path, stop_time: float = STOP_TIME,
-              step: float = STEP, standalone: bool = True) -> Path:
-    """Build and finish one FMI 2.0 FMU (``component`` is plant, controller, wind or position);
-    ``standalone``: with the building interpreter bundled (:mod:`quadfmu.fmi.standalone`) when
-    it can be."""
-    if component not in ALL_FMUS:
-        raise BuildError(f"unknown component {component!r}; known: {', '.join(ALL_FMUS)}")
+def _for_system(component: str, stop_time: float, sysdef: SystemDef | None):
+    """(model, table with the system's start values, stop time, system name, starts)."""
     model = ALL_FMUS[component]
     table = load_component(model).VARIABLES
+    if sysdef is None:
+        return model, table, stop_time, None, None
+    starts = system_starts(component, sysdef)
+    table = tuple(row._replace(start=starts[row.name]) if row.name in starts else row
+                  for row in table)
+    return model, table, sysdef.stop_time, sysdef.name, starts
+
+
+def build_fmu(component: str, out_dir: Path, stop_time: float = STOP_TIME,
+              step: float = STEP, standalone: bool = True, sysdef: SystemDef | None = None) -> Path:
+    """Build and finish one FMI 2.0 FMU (``component`` is plant, controller, wind or position);
+    ``standalone``: with the building interpreter bundled (:mod:`quadfmu.fmi.standalone`) when
+    it can be; ``sysdef``: the FMU for that system, with its values and stop time
+    (:func:`own_fmus`)."""
+    if component not in ALL_FMUS:
+        raise BuildError(f"unknown component {component!r}; known: {', '.join(ALL_FMUS)}")
+    model, table, stop_time, system, starts = _for_system(component, stop_time, sysdef)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="quadfmu_build_") as tmp:
         tmp_path = Path(tmp)
-        script, pkg = _stage(tmp_path, model, "2.0")
+        script, pkg = _stage(tmp_path, model, "2.0", system, starts)
         # the installed PythonFMU, not an FMU's bundled copy (no binaries) that a run in this
         # process left in sys.modules, with the script and the package of this build
         try:
@@ -222,20 +273,19 @@ def build_fmu(component: str, out_dir: Path, stop_time: float = STOP_TIME,
 
 
 def build_fmu3(component: str, out_dir: Path, stop_time: float = STOP_TIME,
-               step: float = STEP, standalone: bool = True) -> Path:
+               step: float = STEP, standalone: bool = True, sysdef: SystemDef | None = None) -> Path:
     """Build and finish one FMI 3.0 co-simulation FMU with pythonfmu3, from the same component
-    (``standalone`` as for :func:`build_fmu`)."""
+    (``standalone`` and ``sysdef`` as for :func:`build_fmu`)."""
     if installed_package("pythonfmu3") is None:
         raise BuildError("FMI 3.0 FMUs need pythonfmu3 (pip install pythonfmu3==0.3.4): it is not installed")
     if component not in ALL_FMUS:
         raise BuildError(f"unknown component {component!r}; known: {', '.join(ALL_FMUS)}")
-    model = ALL_FMUS[component]
-    table = load_component(model).VARIABLES
+    model, table, stop_time, system, starts = _for_system(component, stop_time, sysdef)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="quadfmu_build3_") as tmp:
         tmp_path = Path(tmp)
-        script, pkg = _stage(tmp_path, model, "3.0")
+        script, pkg = _stage(tmp_path, model, "3.0", system, starts)
         try:
             # the flags are set again, whole, by fix_model_description3 (pythonfmu3 writes
             # canHandleVariableCommunicationStepSize from another option's value); the installed
@@ -328,19 +378,22 @@ def build_all(fmu_dir: Path = ROOT / "fmus", ssp_dir: Path = ROOT / "ssp",
         fmus[comp] = build_fmu(comp, Path(fmu_dir), standalone=standalone)
         log(f"built {fmus[comp]}")
     systems: dict[str, tuple[Path, Path | None]] = {}
+    carried = {}
     for sysdef in SYSTEMS.values():
-        ssp = write_ssp(fmus, Path(ssp_dir) / f"{sysdef.ssp}.ssp",
+        carried[sysdef.name] = own = _system_fmus(fmus, sysdef, Path(fmu_dir), build_fmu, standalone, log)
+        ssp = write_ssp(own, Path(ssp_dir) / f"{sysdef.ssp}.ssp",
                         source_dir=Path(ssp_dir) / sysdef.ssp, sysdef=sysdef)
         log(f"wrote {ssp}")
         box = None
         if container:
             from quadfmu.fmi.container import build_container
 
-            box = build_container(fmus, Path(fmu_dir) / f"{sysdef.container}.fmu", sysdef=sysdef)
+            box = build_container(own, Path(fmu_dir) / f"{sysdef.container}.fmu", sysdef=sysdef)
             log(f"built {box}")
         systems[sysdef.name] = (ssp, box)
     stand_ssp, stand_box = systems["stand"]
-    result = BuildResult(fmus=fmus, ssp=stand_ssp, container=stand_box, systems=systems)
+    result = BuildResult(fmus=fmus, ssp=stand_ssp, container=stand_box, systems=systems,
+                         system_fmus=carried)
     if fmi3:
         add_fmi3(result, Path(fmu_dir), Path(ssp_dir), log, standalone, container=container)
     return result
@@ -351,13 +404,15 @@ def add_fmi3(result: BuildResult, fmu_dir: Path, ssp_dir: Path, log=print,
     """Build the FMI 3.0 FMUs and systems under ``fmu_dir/fmi3`` and ``ssp_dir/fmi3`` into
     ``result`` (its ``fmus3`` and ``systems3``; with ``container``, each system's FMI 3.0
     container FMU beside the FMUs, ``containers3``)."""
-    result.fmus3.update(build_all3(fmu_dir / FMI3_DIR, ssp_dir / FMI3_DIR, log, standalone))
+    fmus3, carried = build_all3(fmu_dir / FMI3_DIR, ssp_dir / FMI3_DIR, log, standalone)
+    result.fmus3.update(fmus3)
+    result.system_fmus3.update(carried)
     result.systems3.update({s.name: ssp_dir / FMI3_DIR / f"{s.ssp}.ssp" for s in SYSTEMS.values()})
     if container:  # FMPy's container runtime, as an FMI 3.0 FMU over the FMI 3.0 FMUs
         from quadfmu.fmi.container import build_container
 
         for sysdef in SYSTEMS.values():
-            box = build_container(result.fmus3, fmu_dir / FMI3_DIR / f"{sysdef.container}.fmu",
+            box = build_container(carried[sysdef.name], fmu_dir / FMI3_DIR / f"{sysdef.container}.fmu",
                                   sysdef=sysdef, fmi3=True)
             log(f"built {box}")
             result.containers3[sysdef.name] = box
@@ -372,16 +427,31 @@ def notes3() -> list[str]:
     return [note for note, fmi2 in pairs if note and note != fmi2]
 
 
-def build_all3(fmu_dir: Path, ssp_dir: Path, log=print, standalone: bool = True) -> dict[str, Path]:
+def build_all3(fmu_dir: Path, ssp_dir: Path, log=print,
+               standalone: bool = True) -> tuple[dict[str, Path], dict[str, dict[str, Path]]]:
     """The FMI 3.0 component FMUs and an SSP of each system over them (their container FMUs:
-    :func:`add_fmi3`). Returns component name -> FMU."""
+    :func:`add_fmi3`). Returns component name -> FMU, and system name -> the FMUs its SSP
+    carries (:attr:`BuildResult.system_fmus3`)."""
     for note in notes3():
         log(note)
     fmus = {}
     for comp in ALL_FMUS:
         fmus[comp] = build_fmu3(comp, Path(fmu_dir), standalone=standalone)
         log(f"built {fmus[comp]}")
+    carried = {}
     for sysdef in SYSTEMS.values():
-        ssp = write_ssp(fmus, Path(ssp_dir) / f"{sysdef.ssp}.ssp", sysdef=sysdef)
+        carried[sysdef.name] = own = _system_fmus(fmus, sysdef, Path(fmu_dir), build_fmu3, standalone, log)
+        ssp = write_ssp(own, Path(ssp_dir) / f"{sysdef.ssp}.ssp", sysdef=sysdef)
         log(f"wrote {ssp}")
-    return fmus
+    return fmus, carried
+
+
+def _system_fmus(fmus: dict[str, Path], sysdef: SystemDef, fmu_dir: Path, build, standalone: bool,
+                 log) -> dict[str, Path]:
+    """The FMUs of ``sysdef``: built for it (:func:`own_fmus`) into ``fmu_dir/<system>/`` with
+    ``build`` (:func:`build_fmu` or :func:`build_fmu3`), the stand's ``fmus`` for the rest."""
+    out = {comp: fmus[comp] for comp in sysdef.components}
+    for comp in own_fmus(sysdef):
+        out[comp] = build(comp, fmu_dir / sysdef.name, standalone=standalone, sysdef=sysdef)
+        log(f"built {out[comp]}")
+    return out

@@ -3,7 +3,8 @@
 It is written in the dialect that FMPy's SSP 1.0 schemas accept and libcosim also reads:
 literal ``ssd:``/``ssc:``/``ssv:`` prefixes, an ``ssc:Real`` on every connector, and the OSP
 fixed-step annotation. The archive holds ``SystemStructure.ssd``, the three FMUs (stored, not
-deflated: they are zips already) and one ``.ssv`` parameter set per component.
+deflated: they are zips already) and one ``.ssv`` parameter set per component, every one named
+after the system (:func:`parameter_set_xml`).
 """
 
 from __future__ import annotations
@@ -42,11 +43,26 @@ def _ssv_value(value: object) -> tuple[str, dict[str, str]]:
     return "Real", {"value": repr(float(value))}  # type: ignore[arg-type]
 
 
-def parameter_set_xml(component: str, table: Iterable, values: dict | None = None) -> bytes:
+def parameter_set_xml(component: str, table: Iterable, values: dict | None = None,
+                      set_name: str = SYSTEMS["stand"].name, free_inputs: Iterable[str] = ()) -> bytes:
     """The ``.ssv`` parameter set of one component: every parameter at its start value, or
-    at ``values[name]`` where given (the system's own settings)."""
+    at ``values[name]`` where given (the system's own settings), and each of the inputs
+    ``free_inputs`` (those the system does not connect) at its start value: a tool that
+    requires every input to be connected or given a value accepts the system, and every tool
+    holds them where the project's master does.
+
+    Named ``set_name``, the system's name (``stand``, ``flight``, ...), in every component's
+    set: a tool that applies parameter sets by name (Ecos: ``--parameterSet flight``, or
+    ``init(parameter_set="flight")`` in ecospy; none at all when no name is given) gathers the
+    sets of one name across the components, so one name selects the whole system's values
+    (docs/interop.md, "Ecos")."""
     values = dict(values or {})
+    free = set(free_inputs)
+    table = list(table)
     rows = {row.name: row for row in table if row.causality == "parameter"}
+    not_inputs = sorted(free - {row.name for row in table if row.causality == "input"})
+    if not_inputs:
+        raise BuildError(f"{component}: {not_inputs} are not inputs")
     unknown = sorted(set(values) - set(rows))
     if unknown:
         raise BuildError(f"{component}: the system sets {unknown}, which are not parameters")
@@ -54,10 +70,10 @@ def parameter_set_xml(component: str, table: Iterable, values: dict | None = Non
         values[name] = type(rows[name].start)(value)
     nsmap = {"ssv": SSV_NS, "ssc": SSC_NS}
     root = etree.Element(_q(SSV_NS, "ParameterSet"), nsmap=nsmap, version="1.0",
-                         name=f"{component}-defaults")
+                         name=set_name)
     params = etree.SubElement(root, _q(SSV_NS, "Parameters"))
     for row in table:
-        if row.causality != "parameter":
+        if row.causality != "parameter" and row.name not in free:
             continue
         p = etree.SubElement(params, _q(SSV_NS, "Parameter"), name=row.name)
         kind, attrs = _ssv_value(values.get(row.name, row.start))
@@ -122,7 +138,9 @@ def write_ssp(fmus: dict[str, Path], ssp_path: Path, stop_time: float | None = N
         entries[f"resources/{model}.fmu"] = Path(fmus[comp]).read_bytes()
         own = {key.partition(".")[2]: value for key, value in sysdef.parameters.items()
                if key.partition(".")[0] == comp}
-        entries[f"resources/{comp}.ssv"] = parameter_set_xml(comp, tables[comp], own)
+        connected = {bc for _, _, b, bc in sysdef.connections if b == comp}
+        free = [row.name for row in tables[comp] if row.causality == "input" and row.name not in connected]
+        entries[f"resources/{comp}.ssv"] = parameter_set_xml(comp, tables[comp], own, sysdef.name, free)
     ssp_path = Path(ssp_path)
     ssp_path.parent.mkdir(parents=True, exist_ok=True)
     # the FMUs stored, not deflated again (they are zips already): a reader then opens each

@@ -204,6 +204,9 @@ class CoreAdapter:
     OUTPUTS: ClassVar[tuple[str, ...]] = ()
     """Output names, in the order ``_step`` and ``_initial_outputs`` return them."""
     DESCRIPTION: ClassVar[str] = ""
+    STARTS: ClassVar[dict[str, Any]] = {}
+    """Start values over the table's: an FMU built for one system (the flight's plant, off the
+    stand) carries that system's values as its own (``quadfmu.fmi.build.entry_script``)."""
 
     def __init__(self, **kwargs: Any) -> None:
         try:
@@ -222,7 +225,9 @@ class CoreAdapter:
         self._rows = table
         self._names = tuple(v.name for v in table)
         self._vr = {v.name: i for i, v in enumerate(table)}
-        self._values: list[Any] = [v.start if v.start is not None else 0.0 for v in table]
+        starts = self.STARTS
+        self._values: list[Any] = [starts.get(v.name, v.start if v.start is not None else 0.0)
+                                   for v in table]
         self._kind_vrs = {k: frozenset(i for i, v in enumerate(table) if v.kind == k)
                           for k in ("Real", "Integer", "Boolean")}
         self._param_vrs = frozenset(i for i, v in enumerate(table) if v.causality == "parameter")

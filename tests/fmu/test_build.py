@@ -113,9 +113,13 @@ def test_ssp_validates_and_is_in_the_libcosim_dialect(built):
     got = {(c.startElement, c.startConnector, c.endElement, c.endConnector)
            for c in ssd.system.connections}
     assert got == set(CONNECTIONS) and len(got) == 16
+    connected = {(c[2], c[3]) for c in CONNECTIONS}
     for el in ssd.system.elements:
         params = el.parameterBindings[0].parameterValues[0].parameters
-        assert {p.name for p in params} == {f.name for f in dataclasses.fields(DEFAULTS[el.name])}
+        # every parameter, and the inputs the stand leaves unconnected (the controller's commands)
+        free = {c.name for c in el.connectors if c.kind == "input" and (el.name, c.name) not in connected}
+        assert {p.name for p in params} == {f.name for f in dataclasses.fields(DEFAULTS[el.name])} | free
+        assert bool(free) == (el.name == "controller")
     with zipfile.ZipFile(built.ssp) as zf:
         raw = zf.read("SystemStructure.ssd")
         assert {"resources/QuadrotorPlant.fmu", "resources/RobustIDC.fmu",
@@ -161,7 +165,7 @@ def test_the_containers_embed_their_inner_fmus_whole(built):
         with zipfile.ZipFile(box) as zf:
             names = set(zf.namelist())
         assert "Container.zip" not in names
-        for fmu in built.fmus.values():
+        for fmu in built.system_fmus[sysdef_name].values():
             with zipfile.ZipFile(fmu) as zf:
                 inner = zf.namelist()
             model = fmu.stem

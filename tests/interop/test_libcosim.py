@@ -9,9 +9,10 @@ What libcosim does, as these tests establish (docs/interop.md):
   each step, stamped with the step's end time in integer nanoseconds: sample k is the FMPy
   master's row k. Its default buffer keeps only the last 10,000 samples, so a 10 s run at
   1 ms loses the t_0 sample unless a larger buffer is asked for;
-* it passes t_k = k h computed in integer nanoseconds and h_k = t_k+1 - t_k in double, so
-  the FMUs see a time and a step that differ in the last bits from the FMPy master's
-  t_0 + k h and constant h: the results agree to ~1e-12, not bitwise.
+* it passes t_k = k h computed in integer nanoseconds and h_k = t_k+1 - t_k in double, a
+  time and a step that differ in the last bits from the FMPy master's t_0 + k h and constant
+  h; the FMUs step on their own clock (docs/interop.md, "The host's clock"), so the results
+  are the Jacobi master's bit for bit.
 """
 
 from __future__ import annotations
@@ -152,7 +153,7 @@ def test_libcosim_runs_the_ssp_unchanged_and_matches_the_jacobi_master(default_r
         assert diff <= 1e-9, (key, diff)
         worst = max(worst, diff)
     assert default_run.values("plant.phi")[0] == ref.array("plant.phi")[0]  # t_0 as well
-    assert worst < 1e-11  # typically 7e-13 (on Omega ~ 350 rad/s): last-bit time differences
+    assert worst == 0.0  # the FMUs' own clock: libcosim's last-bit times make no difference
     theta = default_run.values("plant.theta")
     assert abs(theta[-1] - 0.5) < 0.01  # the seed's pitch manoeuvre was flown
     # the default buffer holds 10,000 samples: the one at t_0 is gone after 10 s at 1 ms
@@ -173,12 +174,12 @@ def test_libcosim_agrees_with_the_gauss_seidel_master_within_a_cross_check_band(
     assert 1e-8 < diff < 1e-5  # Jacobi and Gauss-Seidel differ, but only just (9.6e-7 rad)
 
 
-def test_the_remaining_differences_come_from_libcosims_time_arithmetic(default_run, fmpy_runs, built,
-                                                                       tmp_path):
+def test_libcosims_time_arithmetic_makes_no_difference(default_run, fmpy_runs, built, tmp_path):
     """The wind FMU alone, stepped by FMPy with libcosim's t_k = k/1000 and h_k = t_k+1 - t_k,
-    reproduces libcosim's wind bitwise, and with the master's t_0 + k h and constant h the
-    master's; the two differ in the last bits (the turbulence filters are discretised anew for
-    each new h)."""
+    and with the master's t_0 + k h and constant h, gives libcosim's wind and the master's, bit
+    for bit: the FMU steps on its own clock, a step within the tolerance of the last one's size
+    is that size (before, the two differed in the last bits: the turbulence filters were
+    discretised anew for each new h)."""
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
 
@@ -204,7 +205,7 @@ def test_the_remaining_differences_come_from_libcosims_time_arithmetic(default_r
     np.testing.assert_array_equal(as_libcosim, default_run.values("wind.wind_x"))
     as_master = run(k * 1e-3, np.full(len(k), 1e-3))
     np.testing.assert_array_equal(as_master, fmpy_runs["jacobi"].array("wind.wind_x"))
-    assert 0.0 < np.max(np.abs(as_master - as_libcosim)) < 1e-12
+    np.testing.assert_array_equal(as_master, as_libcosim)
 
 
 def _edited_ssp(src: Path, dst: Path, edits: dict[str, list[tuple[bytes, bytes]]]) -> Path:

@@ -1,0 +1,75 @@
+"""The systems as other SSP tools read them (docs/interop.md, "Systems in other SSP tools").
+
+* One parameter-set name per system (its name: ``stand``, ``flight``, ...), in every
+  component's ``.ssv``: Ecos applies the sets of one name, and none without a name.
+* Every system's FMUs carry that system's values and its DefaultExperiment: a tool that applies
+  no set (FMPy's ``simulate_ssp`` reads no ``.ssv``) still runs the system, not the stand's
+  FMUs off their system; the flight's plant is off the stand by default.
+* Every input of every system is connected or given a value by the system's sets (the stand's
+  ten unconnected RobustIDC reference inputs): a tool that requires it accepts the system.
+"""
+
+from __future__ import annotations
+
+import shutil
+import zipfile
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+from fmpy.ssp.simulation import simulate_ssp
+from lxml import etree
+
+from quadfmu.fmi.master import simulate_system
+from quadfmu.fmi.packaging import SYSTEMS
+from quadfmu.fmi.ssp import read_system
+
+
+@pytest.mark.parametrize("system", list(SYSTEMS))
+def test_every_parameter_set_of_a_system_is_named_after_it(built, system):
+    with zipfile.ZipFile(built.systems[system][0]) as zf:
+        names = {m: etree.fromstring(zf.read(m)).get("name") for m in zf.namelist() if m.endswith(".ssv")}
+    assert set(names) == {f"resources/{c}.ssv" for c in SYSTEMS[system].components}
+    assert set(names.values()) == {SYSTEMS[system].name}
+
+
+@pytest.mark.parametrize("system", list(SYSTEMS))
+def test_every_input_is_connected_or_given_a_value_by_the_system(built, system):
+    spec = read_system(built.systems[system][0])
+    try:
+        connected = {(b, bc) for _, _, b, bc in spec.connections}
+        for comp in spec.components:
+            inputs = [n for n, (kind, _) in spec.connectors[comp.name].items() if kind == "input"]
+            loose = [n for n in inputs if (comp.name, n) not in connected and n not in comp.parameters]
+            assert not loose, (comp.name, loose)
+    finally:
+        shutil.rmtree(spec.workdir, ignore_errors=True)
+
+
+@pytest.mark.parametrize("system", list(SYSTEMS))
+def test_each_systems_fmus_carry_its_values_and_its_default_experiment(built, system, tmp_path):
+    sysdef = SYSTEMS[system]
+    with zipfile.ZipFile(built.systems[system][0]) as zf:
+        for comp, model in sysdef.components.items():
+            fmu = tmp_path / f"{comp}.fmu"
+            fmu.write_bytes(zf.read(f"resources/{model}.fmu"))
+            md = read_model_description(str(fmu))
+            assert md.defaultExperiment.stopTime == repr(float(sysdef.stop_time)), comp
+            starts = {v.name: v.start for v in md.modelVariables}
+            for key, value in sysdef.parameters.items():
+                if key.partition(".")[0] == comp:
+                    name = key.partition(".")[2]
+                    want = str(value).lower() if isinstance(value, bool) else value
+                    got = starts[name]
+                    assert (got == want if isinstance(value, bool) else float(got) == float(value)), key
+
+
+def test_fmpy_simulate_ssp_which_reads_no_parameter_set_flies_the_flight(built):
+    """FMPy's simulate_ssp ignores the .ssv sets and runs its own fixed-step scheme: from the
+    flight FMUs' own values it flies the mission (before: the plant sat on the stand)."""
+    ssp = built.systems["flight"][0]
+    got = simulate_ssp(str(ssp), stop_time=10.0, step_size=1e-3)
+    ours = simulate_system(ssp, stop_time=10.0, step=1e-3, algorithm="gauss-seidel")
+    for name in ("plant.x", "plant.y", "plant.z", "plant.theta"):
+        assert np.max(np.abs(got[name] - ours.array(name))) < 5e-3, name
+    assert np.ptp(got["plant.x"]) > 1.5
