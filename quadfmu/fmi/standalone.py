@@ -78,15 +78,23 @@ def runtime_config(record: dict[str, str], bundle: Bundle | None) -> bytes:
     return ("\n".join(lines) + "\n").encode()
 
 
-def stdlib_modules(paths: list[Path], imports: list[str]) -> dict[str, str]:
-    """{module: its file} of every module that importing ``imports`` loads, in an isolated
-    interpreter (-I -S: no site, no user site, no environment), ``paths`` first on sys.path."""
-    code = ("import sys, json\nsys.path[:0] = json.loads(sys.argv[1])\n"
+def stdlib_modules(paths: list[Path], imports: list[str],
+                   files: dict[str, Path] | None = None) -> dict[str, str]:
+    """{module: its file} of every module that importing ``imports`` loads, and executing each
+    of ``files`` (module name -> source file: a component, ``quadfmu.components.<Model>``, whose
+    relative imports need its package's name), in an isolated interpreter (-I -S: no site, no
+    user site, no environment), ``paths`` first on sys.path."""
+    code = ("import sys, json, importlib.util\nsys.path[:0] = json.loads(sys.argv[1])\n"
             "for name in json.loads(sys.argv[2]):\n    __import__(name)\n"
+            "for name, path in json.loads(sys.argv[3]).items():\n"
+            "    spec = importlib.util.spec_from_file_location(name, path)\n"
+            "    module = sys.modules[name] = importlib.util.module_from_spec(spec)\n"
+            "    spec.loader.exec_module(module)\n"
             "files = {n: getattr(m, '__file__', None) or '' for n, m in sorted(sys.modules.items())}\n"
             "print(json.dumps(files))\n")
     proc = subprocess.run([sys.executable, "-I", "-S", "-c", code, json.dumps([str(p) for p in paths]),
-                           json.dumps(imports)], capture_output=True, text=True, timeout=120)
+                           json.dumps(imports), json.dumps({k: str(v) for k, v in (files or {}).items()})],
+                          capture_output=True, text=True, timeout=120)
     if proc.returncode != 0:
         raise RuntimeError(f"importing the FMUs' modules failed: {proc.stderr.strip().splitlines()[-1:]}")
     return json.loads(proc.stdout)
@@ -116,8 +124,9 @@ def _compiled(source: Path) -> bytes:
         return out.read_bytes()
 
 
-def build_bundle(paths: list[Path], imports: list[str]) -> Bundle:
-    """The bundle for FMUs whose Python code is under ``paths`` and imports ``imports``."""
+def build_bundle(paths: list[Path], imports: list[str], files: dict[str, Path] | None = None) -> Bundle:
+    """The bundle for FMUs whose Python code is under ``paths`` and imports ``imports`` (and
+    executes ``files``, as :func:`stdlib_modules`)."""
     record = python_record()
     version = record["version"]
     if not record["libpython"]:
@@ -127,7 +136,7 @@ def build_bundle(paths: list[Path], imports: list[str]) -> Bundle:
     stdlib = Path(sysconfig.get_paths()["stdlib"]).resolve()
     dynload = Path(sysconfig.get_config_var("DESTSHARED") or stdlib / "lib-dynload").resolve()
     spec_files: dict[str, Path] = {}
-    for name, file in stdlib_modules(paths, imports).items():
+    for name, file in stdlib_modules(paths, imports, files).items():
         origin = Path(file).resolve() if file else None
         inside = origin is not None and (stdlib in origin.parents or dynload in origin.parents)
         if inside and origin.is_file():
@@ -161,16 +170,18 @@ def build_bundle(paths: list[Path], imports: list[str]) -> Bundle:
 def fmu_bundle() -> Bundle:
     """The bundle of this project's FMUs (their components, PythonFMU's slave module), built
     once per process."""
-    from quadfmu.fmi.packaging import ALL_FMUS, COMPONENT_DIR, installed_package
+    from quadfmu.fmi.packaging import ALL_FMUS, COMPONENT_DIR, COMPONENTS_SUBPACKAGE, installed_package
 
     package_root = Path(__file__).resolve().parents[2]
     pythonfmu = installed_package("pythonfmu")  # not an FMU's copy that a run left in sys.modules
     if pythonfmu is None:
         return Bundle(note="note: the FMUs are built without a bundled interpreter (PythonFMU is not "
                            "installed) (docs/interop.md)")
-    paths = [COMPONENT_DIR, package_root, pythonfmu.parent]
+    paths = [package_root, pythonfmu.parent]
+    components = {f"quadfmu.{COMPONENTS_SUBPACKAGE}.{model}": COMPONENT_DIR / f"{model}.py"
+                  for model in ALL_FMUS.values()}
     try:
-        return build_bundle(paths, [*ALL_FMUS.values(), "pythonfmu.fmi2slave"])
+        return build_bundle(paths, ["quadfmu.models", "pythonfmu.fmi2slave"], components)
     except (OSError, RuntimeError, subprocess.SubprocessError) as err:
         return Bundle(note=f"note: the FMUs are built without a bundled interpreter ({err}) "
                            "(docs/interop.md)")

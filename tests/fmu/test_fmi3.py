@@ -133,7 +133,8 @@ def test_pythonfmu3_still_writes_the_wrong_step_size_flag(tmp_path):
 
     from quadfmu.fmi.build import _stage
 
-    script, project = _stage(tmp_path, "Wind", "3.0")
+    script, package = _stage(tmp_path, "Wind", "3.0")
+    project = [package]
     raw = FmuBuilder.build_FMU(script, dest=tmp_path / "out", project_files=project,
                                canHandleVariableCommunicationStepSize=True)
     cosim = etree.fromstring(entries(Path(raw))["modelDescription.xml"]).find("CoSimulation")
@@ -446,7 +447,7 @@ def test_the_fmi3_containers_hold_the_fmi3_fmus_and_are_valid_fmi3(built3):
         assert {c["fmiMajorVersion"] for c in config["components"]} == {"3"}
         for c in config["components"]:  # the FMI 3.0 FMUs whole, unpacked in resources/
             comp = next(k for k, m in ALL_FMUS.items() if m == c["modelIdentifier"])
-            for inner, data in entries(built3.fmus3[comp]).items():
+            for inner, data in entries(built3.system_fmus3[name][comp]).items():
                 assert files[f"resources/{c['path']}/{inner}"] == data, (name, inner)
 
 

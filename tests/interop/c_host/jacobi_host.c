@@ -31,16 +31,12 @@
 #include <stdlib.h>
 #include <string.h>
 
+#define HOST_NAME "jacobi_host"
+#include "fmi2_callbacks.h"
+
 #define MAX_FMUS 8
 #define MAX_ITEMS 512
 
-typedef struct {
-    void (*logger)(void*, const char*, int, const char*, const char*, ...);
-    void* (*allocateMemory)(size_t, size_t);
-    void (*freeMemory)(void*);
-    void (*stepFinished)(void*, int);
-    void* componentEnvironment;
-} fmi2CallbackFunctions;
 
 typedef struct {
     char name[64];
@@ -65,16 +61,6 @@ static int n_fmus;
 static Link links[MAX_ITEMS], records[MAX_ITEMS];
 static int n_links, n_records;
 
-static void logger(void* env, const char* name, int status, const char* category, const char* message, ...)
-{
-    (void)env;
-    va_list ap;
-    va_start(ap, message);
-    fprintf(stderr, "[%s][%d][%s] ", name, status, category);
-    vfprintf(stderr, message, ap);
-    fputc('\n', stderr);
-    va_end(ap);
-}
 
 static void die(int code, const char* what, const char* detail)
 {
@@ -82,12 +68,6 @@ static void die(int code, const char* what, const char* detail)
     exit(code);
 }
 
-static void* sym(void* lib, const char* name)
-{
-    void* f = dlsym(lib, name);
-    if (!f) die(2, "missing export", name);
-    return f;
-}
 
 static void check(int status, const char* call, const Fmu* f)
 {

@@ -24,15 +24,11 @@
 #include <stdlib.h>
 #include <string.h>
 
+#define HOST_NAME "pair_host"
+#include "fmi2_callbacks.h"
+
 #define MAX_FMUS 16
 
-typedef struct {
-    void (*logger)(void*, const char*, int, const char*, const char*, ...);
-    void* (*allocateMemory)(size_t, size_t);
-    void (*freeMemory)(void*);
-    void (*stepFinished)(void*, int);
-    void* componentEnvironment;
-} fmi2CallbackFunctions;
 typedef void* (*Inst2)(const char*, int, const char*, const char*, const fmi2CallbackFunctions*, int, int);
 typedef int (*Setup2)(void*, int, double, double, int, double);
 typedef int (*One)(void*);
@@ -46,16 +42,6 @@ typedef int (*EnterInit3)(void*, bool, double, double, bool, double);
 typedef int (*Step3)(void*, double, double, bool, bool*, bool*, bool*, double*);
 typedef int (*GetFloat3)(void*, const uint32_t*, size_t, double*, size_t);
 
-static void logger2(void* env, const char* name, int status, const char* category, const char* message, ...)
-{
-    (void)env;
-    va_list ap;
-    va_start(ap, message);
-    fprintf(stderr, "[%s][%d][%s] ", name, status, category);
-    vfprintf(stderr, message, ap);
-    fputc('\n', stderr);
-    va_end(ap);
-}
 
 static void logger3(void* env, int status, const char* category, const char* message)
 {
@@ -63,15 +49,6 @@ static void logger3(void* env, int status, const char* category, const char* mes
     fprintf(stderr, "[%d][%s] %s\n", status, category ? category : "", message ? message : "");
 }
 
-static void* sym(void* lib, const char* name)
-{
-    void* f = dlsym(lib, name);
-    if (!f) {
-        fprintf(stderr, "pair_host: missing %s\n", name);
-        exit(2);
-    }
-    return f;
-}
 
 static void check(int status, const char* call, const char* model)
 {
@@ -92,7 +69,7 @@ int main(int argc, char** argv)
     const int n = (argc - 3) / 4;
     void* libs[MAX_FMUS];
     void* inst[MAX_FMUS];
-    static const fmi2CallbackFunctions cb = {logger2, calloc, free, NULL, NULL};
+    static const fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
     for (int i = 0; i < n; ++i) {
         char** a = argv + 3 + 4 * i;
         char dir[PATH_MAX], lib_path[PATH_MAX + 300], res[PATH_MAX + 32];

@@ -18,36 +18,13 @@
 #include <stdlib.h>
 #include <string.h>
 
+#define HOST_NAME "seq_host"
+#include "fmi2_callbacks.h"
+
 typedef void* fmi2Component;
 typedef int fmi2Status;
-typedef struct {
-    void (*logger)(void*, const char*, int, const char*, const char*, ...);
-    void* (*allocateMemory)(size_t, size_t);
-    void (*freeMemory)(void*);
-    void (*stepFinished)(void*, int);
-    void* componentEnvironment;
-} fmi2CallbackFunctions;
 
-static void logger(void* env, const char* name, int status, const char* category, const char* message, ...)
-{
-    (void)env;
-    va_list ap;
-    va_start(ap, message);
-    fprintf(stderr, "[%s][%d][%s] ", name, status, category);
-    vfprintf(stderr, message, ap);
-    fputc('\n', stderr);
-    va_end(ap);
-}
 
-static void* sym(void* lib, const char* name)
-{
-    void* f = dlsym(lib, name);
-    if (!f) {
-        fprintf(stderr, "seq_host: missing %s\n", name);
-        exit(2);
-    }
-    return f;
-}
 
 #define CHECK(call)                                                     \
     do {                                                                \
