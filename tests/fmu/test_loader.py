@@ -18,9 +18,10 @@ import pytest
 from fmpy import extract, read_model_description, simulate_fmu
 
 from quadfmu.fmi import instance
+from quadfmu.fmi.build import own_fmus
 from quadfmu.fmi.loader import REAL_BINARY, compile_loader, native_loader
 from quadfmu.fmi.master import simulate_open_loop
-from quadfmu.fmi.packaging import ALL_FMUS, FMUS
+from quadfmu.fmi.packaging import ALL_FMUS, FMUS, SYSTEMS
 
 ROOT = Path(__file__).resolve().parents[2]
 FMI2_FUNCTIONS = {
@@ -127,7 +128,8 @@ def test_a_build_without_a_compiler_succeeds_with_one_note(built, tmp_path, how)
     assert "no C compiler" in notes[0] and "Python-based host" in notes[0] and "LD_PRELOAD=" in notes[0]
     assert f"PYTHONHOME={sys.base_prefix}" in notes[0]
     assert "docs/interop.md" in notes[0]
-    assert sum(line.startswith("built ") for line in lines) == len(ALL_FMUS)
+    own = sum(len(own_fmus(sysdef)) for sysdef in SYSTEMS.values())  # each system's FMUs
+    assert sum(line.startswith("built ") for line in lines) == len(ALL_FMUS) + own
     plant = tmp_path / "fmus" / "QuadrotorPlant.fmu"
     files = entries(plant)
     assert is_pythonfmu_binary(files["binaries/linux64/QuadrotorPlant.so"])  # PythonFMU's, as before

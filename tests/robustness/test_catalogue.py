@@ -25,6 +25,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2Real
 
 import quadfmu.fmi.instance as instance
+from quadfmu.fmi.build import entry_module
 from quadfmu.studies.outdir import OutputDir, OutputDirError
 
 from .conftest import EARLIER, assert_clean, rewrite_zip, run_cli, text_edit
@@ -42,22 +43,25 @@ def intact(earlier: Path) -> bool:
 
 
 # -- 1. crashes ---------------------------------------------------------------------------------
+SCRIPT = f"resources/{entry_module('QuadrotorPlant')}.py"
+"""The plant's entry module, the one its slavemodule.txt names (quadfmu.fmi.build)."""
+
+
 @pytest.fixture
 def scriptless_plant(built, tmp_path) -> Path:
-    return rewrite_zip(built.fmus["plant"], tmp_path / "scriptless.fmu",
-                       drop=("resources/QuadrotorPlant.py",))
+    return rewrite_zip(built.fmus["plant"], tmp_path / "scriptless.fmu", drop=(SCRIPT,))
 
 
 def test_plant_without_its_slave_script_is_refused_by_simulate(built, tmp_path, scriptless_plant, earlier):
     run = simulate(built, tmp_path, "--plant", str(scriptless_plant))
-    assert_clean(run, 2, "scriptless.fmu", "resources/QuadrotorPlant.py")
+    assert_clean(run, 2, "scriptless.fmu", SCRIPT)
     assert intact(earlier)
 
 
 def test_plant_without_its_slave_script_is_refused_by_validate(tmp_path, scriptless_plant):
     run = run_cli(["validate", "--plant", str(scriptless_plant), "--cases", "hover", "--output-dir", "v"],
                   tmp_path)
-    assert_clean(run, 2, "REFUSED", "resources/QuadrotorPlant.py")
+    assert_clean(run, 2, "REFUSED", SCRIPT)
 
 
 def test_plant_with_an_empty_slavemodule_txt_is_refused(built, tmp_path):
