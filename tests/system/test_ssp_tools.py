@@ -73,3 +73,28 @@ def test_fmpy_simulate_ssp_which_reads_no_parameter_set_flies_the_flight(built):
     for name in ("plant.x", "plant.y", "plant.z", "plant.theta"):
         assert np.max(np.abs(got[name] - ours.array(name))) < 5e-3, name
     assert np.ptp(got["plant.x"]) > 1.5
+
+
+ORDER = """
+import json, sys
+from fmpy import simulate_fmu
+runs = [simulate_fmu(p, stop_time=0.2, output_interval=0.001) for p in sys.argv[1:]]
+print(json.dumps([float(r["z"][-1]) for r in runs]))
+"""
+
+
+def test_a_systems_fmu_and_the_stands_run_side_by_side_each_from_its_own_values(built):
+    """The flight's plant (off the stand by default, from z0 = -1 m, at its inputs' hover
+    start values) and the stand's (z = 0, held) in one process, in either order: their entry
+    modules are named apart, so neither runs with the other's values."""
+    import json
+    import subprocess
+    import sys
+
+    stand, flight = str(built.fmus["plant"]), str(built.system_fmus["flight"]["plant"])
+    for order in ((stand, flight), (flight, stand)):
+        proc = subprocess.run([sys.executable, "-c", ORDER, *order], capture_output=True, text=True,
+                              timeout=300)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        z = dict(zip(order, json.loads(proc.stdout.strip().splitlines()[-1])))
+        assert z[stand] == 0.0 and abs(z[flight] + 1.0) < 0.01, z
