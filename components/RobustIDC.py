@@ -8,9 +8,9 @@ the step from the communication points."""
 
 from __future__ import annotations
 
-from quadfmu.models import controller
-from quadfmu.models.adapter import CoreAdapter, Var, parameter_rows
-from quadfmu.models.params import ControllerParams
+from ..models import controller
+from ..models.adapter import CoreAdapter, Var, parameter_rows
+from ..models.params import ControllerParams
 
 _P = ControllerParams()
 

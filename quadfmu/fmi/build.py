@@ -3,9 +3,11 @@
 Each FMU is built from its component in ``components/`` (the variable table and the model
 hooks) and an entry module that the build writes (:func:`entry_script`): the component behind
 the FMI 2.0 front end (PythonFMU 0.7.0, :mod:`quadfmu.models.slave`) or the FMI 3.0 one
-(pythonfmu3 0.3.4, :mod:`quadfmu.models.slave3`). The resources bundle the entry module,
-the component as ``quadfmu_components/<Model>.py``, and the shipped part of the package:
-``quadfmu/__init__.py`` and the whole ``quadfmu/models/`` folder, nothing else.
+(pythonfmu3 0.3.4, :mod:`quadfmu.models.slave3`). The resources bundle the entry module
+and the build's package ``quadfmu_<build>/`` (:func:`build_id`): the shipped part of the
+package (``quadfmu/__init__.py`` and the whole ``quadfmu/models/`` folder) and the components
+(``components/``), nothing else; both are named after a digest of that code, so that FMUs of
+two builds run side by side in one process (docs/interop.md, "Builds side by side").
 :mod:`quadfmu.fmi.packaging` then finishes each model description, puts the native loader of
 :mod:`quadfmu.fmi.loader` in front of PythonFMU's (or pythonfmu3's) Linux binary, so that the
 FMU loads in C hosts too, and gives it a GUID (FMI 3.0: an instantiation token) derived from
@@ -36,10 +38,12 @@ from quadfmu.fmi.loader import (
 from quadfmu.fmi.packaging import (
     ALL_FMUS,
     COMPONENT_DIR,
+    COMPONENTS_SUBPACKAGE,
     FLAGS,
     ROOT,
     SYSTEMS,
     BuildError,
+    SystemDef,
     fix_model_description,
     fix_model_description3,
     installed_modules,
@@ -72,6 +76,11 @@ class BuildResult:
     """System name -> its SSP over the FMI 3.0 FMUs."""
     containers3: dict[str, Path] = field(default_factory=dict)
     """System name -> its FMI 3.0 container FMU of the FMI 3.0 FMUs (``fmus/fmi3/``)."""
+    system_fmus: dict[str, dict[str, Path]] = field(default_factory=dict)
+    """System name -> component name -> the FMU its SSP and container carry: the one built
+    for the system (``fmus/<system>/``, :func:`own_fmus`) or the stand's."""
+    system_fmus3: dict[str, dict[str, Path]] = field(default_factory=dict)
+    """The same for the FMI 3.0 systems (``fmus/fmi3/<system>/``)."""
 
 
 def shipped_files() -> list[Path]:
@@ -82,79 +91,180 @@ def shipped_files() -> list[Path]:
     return [f.relative_to(PACKAGE_DIR.parent) for f in files]
 
 
-def _stage_runtime(dest: Path) -> Path:
-    """Copy the shipped files into dest/quadfmu (no studies, no host code, no caches)."""
+def component_files() -> list[Path]:
+    """The components of the build (``components/*.py``), by name."""
+    return sorted(COMPONENT_DIR.glob("*.py"))
+
+
+def build_id() -> str:
+    """The name of this build's code: 16 hex digits of the SHA-256 of every file the FMUs
+    bundle of the project (:func:`shipped_files` and :func:`component_files`, names and bytes).
+
+    Every FMU of one build bundles these files, byte for byte, as the package
+    ``quadfmu_<build_id>`` (FMI 3.0: ``quadfmu_fmi3_<build_id>``, :func:`package_name`), and its
+    entry module is named after the build too (:func:`entry_module`): a process that loads FMUs
+    of two builds gets two packages under two names, each FMU running its own build's code, and
+    the FMUs of one build (and FMI version) share one."""
+    digest = hashlib.sha256()
+    files = [(rel.as_posix(), PACKAGE_DIR.parent / rel) for rel in shipped_files()]
+    files += [(f"{COMPONENTS_SUBPACKAGE}/{f.name}", f) for f in component_files()]
+    for name, path in files:
+        data = path.read_bytes()
+        digest.update(f"{name}\0{len(data)}\0".encode() + data)
+    return digest.hexdigest()[:16]
+
+
+ENTRY_SUFFIX = {"2.0": "", "3.0": "_fmi3"}
+"""The entry module of an FMU is ``<Model><suffix>_<build>.py`` (:func:`entry_module`):
+PythonFMU's binaries import it by the name in ``resources/slavemodule.txt``, and a process that
+runs both versions of a model, or two builds of it, must not get one for another from
+``sys.modules``."""
+_FRONT_ENDS = {"2.0": ("models.slave", "CoreSlave"),
+               "3.0": ("models.slave3", "CoreSlave3, _front.Fmi3Slave")}
+
+
+def package_name(fmi: str = "2.0", build: str | None = None) -> str:
+    """The name the FMI ``fmi`` FMUs of build ``build`` (default: this tree's, :func:`build_id`)
+    import their bundled code by: ``quadfmu/__init__.py``, ``quadfmu/models/`` and the
+    components. One per FMI version: each version's front end imports its own PythonFMU
+    runtime, and is imported only by that version's FMUs, so an FMI 2.0 FMU whose folder a host
+    deleted must not be where an FMI 3.0 FMU of the build looks for ``models/slave3.py``."""
+    if fmi not in _FRONT_ENDS:
+        raise BuildError(f"unknown FMI version {fmi!r}; known: {', '.join(_FRONT_ENDS)}")
+    return f"{PACKAGE_DIR.name}{ENTRY_SUFFIX[fmi]}_{build or build_id()}"
+
+
+_COMPONENTS_INIT = (
+    '"""The components of this build (written by quadfmu\'s build), all imported with the package,\n'
+    'as the models are (quadfmu/models/__init__.py): an FMU of this build whose folder a host\n'
+    'deleted leaves none of them to be looked for there by a later FMU of the same build."""\n\n')
+
+
+def _stage_package(dest: Path, fmi: str) -> Path:
+    """The package every FMI ``fmi`` FMU of this build bundles, in ``dest/<package_name(fmi)>``:
+    the shipped files (no studies, no host code, no caches) and the components, with an
+    ``__init__`` that imports them all."""
+    pkg = dest / package_name(fmi)
     for rel in shipped_files():
-        target = dest / rel
+        target = pkg / rel.relative_to(PACKAGE_DIR.name)
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(PACKAGE_DIR.parent / rel, target)
-    return dest / PACKAGE_DIR.name
+    comps = pkg / COMPONENTS_SUBPACKAGE
+    comps.mkdir()
+    for f in component_files():
+        shutil.copy2(f, comps / f.name)
+    names = ", ".join(f.stem for f in component_files())
+    (comps / "__init__.py").write_text(f"{_COMPONENTS_INIT}from . import {names}  # noqa: F401\n")
+    return pkg
 
 
-COMPONENTS_PACKAGE = "quadfmu_components"
-"""The name the components go under in an FMU's resources (a namespace package)."""
-ENTRY_SUFFIX = {"2.0": "", "3.0": "_fmi3"}
-"""The entry module of an FMU is ``<Model><suffix>.py``: PythonFMU's binaries import it by
-name, and a process that runs both versions of a model must not get one for the other from
-``sys.modules``."""
-_FRONT_ENDS = {"2.0": ("quadfmu.models.slave", "CoreSlave"),
-               "3.0": ("quadfmu.models.slave3", "CoreSlave3, _front.Fmi3Slave")}
+def entry_module(model: str, fmi: str = "2.0", build: str | None = None,
+                 system: str | None = None) -> str:
+    """The name of the entry module of ``model``'s FMU for FMI ``fmi`` of build ``build``;
+    ``system``: of the FMU built for that system (:func:`system_starts`)."""
+    if fmi not in _FRONT_ENDS:
+        raise BuildError(f"unknown FMI version {fmi!r}; known: {', '.join(_FRONT_ENDS)}")
+    return f"{model}{ENTRY_SUFFIX[fmi]}{'_' + system if system else ''}_{build or build_id()}"
 
 
-def entry_script(model: str, fmi: str = "2.0") -> str:
+def system_starts(component: str, sysdef: SystemDef) -> dict[str, object]:
+    """What ``sysdef`` sets on ``component`` (:attr:`SystemDef.parameters`), typed as the
+    component's table: the start values of the component's FMU built for that system."""
+    rows = {row.name: row for row in load_component(ALL_FMUS[component]).VARIABLES}
+    out = {}
+    for key, value in sysdef.parameters.items():
+        comp, _, name = key.partition(".")
+        if comp == component:
+            if name not in rows or rows[name].causality != "parameter":
+                raise BuildError(f"system {sysdef.name} sets {key}, which is not a parameter")
+            out[name] = type(rows[name].start)(value)
+    return out
+
+
+def own_fmus(sysdef: SystemDef) -> tuple[str, ...]:
+    """The components of ``sysdef`` that get an FMU of their own, built for it: those whose
+    parameters it sets, and all of them when its stop time is not the components' default (each
+    FMU declares its system's DefaultExperiment). The others are the stand's FMUs.
+
+    So every system runs right from its FMUs' own values, in a tool that applies no parameter
+    set (FMPy's ``simulate_ssp`` reads none; Ecos applies one only when named): the flight's
+    plant is off the stand by default (docs/interop.md, "Systems in other SSP tools")."""
+    if sysdef.stop_time != STOP_TIME:
+        return tuple(sysdef.components)
+    return tuple(c for c in sysdef.components if system_starts(c, sysdef))
+
+
+def entry_script(model: str, fmi: str = "2.0", build: str | None = None,
+                 system: str | None = None, starts: dict[str, object] | None = None) -> str:
     """The entry module of ``model``'s FMU for FMI version ``fmi``: one class, the component
-    behind the front end, and no other class at module level (PythonFMU 0.7.0's binary picks
-    the class by scanning the module's classes for Fmi2Slave; pythonfmu3's by a line
-    ``class X(...Fmi3Slave...):``)."""
+    behind the front end, both from the build's package (:func:`package_name`), and no other
+    class at module level (PythonFMU 0.7.0's binary picks the class by scanning the module's
+    classes for Fmi2Slave; pythonfmu3's by a line ``class X(...Fmi3Slave...):``). It also
+    names the build's ``_take_created`` (:mod:`quadfmu.models.adapter`), the hand-off of a new
+    instance to the native loader's direct calls, which must take it from the module that
+    ``resources/slavemodule.txt`` names: there is no ``quadfmu.models.adapter`` of the FMU's
+    build in the process. ``system`` and ``starts``: the FMU of ``model`` built for that system,
+    whose class carries its values (``STARTS``, :class:`quadfmu.models.adapter.CoreAdapter`)."""
     if fmi not in _FRONT_ENDS:
         raise BuildError(f"unknown FMI version {fmi!r}; known: {', '.join(_FRONT_ENDS)}")
     module, bases = _FRONT_ENDS[fmi]
+    package = package_name(fmi, build)
     pin = ("_front.pin_entry_module(globals())  # PythonFMU 0.7.0 releases this dict once per "
            "fmi2Instantiate\n\n\n" if fmi == "2.0" else "\n\n")
     return (f'"""{model} as an FMI {fmi} co-simulation FMU: the component of components/{model}.py '
-            f'behind\nthe FMI {fmi} front end {module} (written by quadfmu\'s build)."""\n\n'
-            f"import {COMPONENTS_PACKAGE}.{model} as _component\n"
-            f"import {module} as _front\n\n{pin}"
+            f'behind\nthe FMI {fmi} front end quadfmu.{module}, both of the build {package} '
+            f'(written by\nquadfmu\'s build)."""\n\n'
+            f"import {package}.{COMPONENTS_SUBPACKAGE}.{model} as _component\n"
+            f"import {package}.{module} as _front\n"
+            f"from {package}.models.adapter import _take_created  # noqa: F401 - the native loader's\n\n{pin}"
             f"class {model}(_component.{model}, _front.{bases}):\n"
-            f'    """{model} (FMI {fmi})."""\n')
+            f'    """{model} (FMI {fmi}{", for the system " + system if system else ""})."""\n'
+            + (f"\n    STARTS = {dict(sorted((starts or {}).items()))!r}\n" if system else ""))
 
 
-def _stage(tmp_path: Path, model: str, fmi: str) -> tuple[Path, list[Path]]:
-    """The entry script and the project files of one FMU, in ``tmp_path``."""
-    pkg = _stage_runtime(tmp_path / "stage")
-    comps = tmp_path / COMPONENTS_PACKAGE  # beside the script: PythonFMU's builder imports it
-    comps.mkdir()
-    shutil.copy2(COMPONENT_DIR / f"{model}.py", comps / f"{model}.py")
-    script = tmp_path / f"{model}{ENTRY_SUFFIX[fmi]}.py"
-    script.write_text(entry_script(model, fmi))
-    return script, [pkg, comps]
+def _stage(tmp_path: Path, model: str, fmi: str, system: str | None = None,
+           starts: dict[str, object] | None = None) -> tuple[Path, Path]:
+    """The entry script and the build's package of one FMU, side by side in ``tmp_path``
+    (PythonFMU's builder imports the script, which imports the package)."""
+    pkg = _stage_package(tmp_path, fmi)
+    script = tmp_path / f"{entry_module(model, fmi, system=system)}.py"
+    script.write_text(entry_script(model, fmi, system=system, starts=starts))
+    return script, pkg
 
 
-_ENTRY_IMPORTS = (*(module for module, _ in _FRONT_ENDS.values()), "quadfmu_components")
-"""What an entry script imports (:func:`entry_script`): the front ends hold PythonFMU's classes."""
+def _for_system(component: str, stop_time: float, sysdef: SystemDef | None):
+    """(model, table with the system's start values, stop time, system name, starts)."""
+    model = ALL_FMUS[component]
+    table = load_component(model).VARIABLES
+    if sysdef is None:
+        return model, table, stop_time, None, None
+    starts = system_starts(component, sysdef)
+    table = tuple(row._replace(start=starts[row.name]) if row.name in starts else row
+                  for row in table)
+    return model, table, sysdef.stop_time, sysdef.name, starts
 
 
 def build_fmu(component: str, out_dir: Path, stop_time: float = STOP_TIME,
-              step: float = STEP, standalone: bool = True) -> Path:
+              step: float = STEP, standalone: bool = True, sysdef: SystemDef | None = None) -> Path:
     """Build and finish one FMI 2.0 FMU (``component`` is plant, controller, wind or position);
     ``standalone``: with the building interpreter bundled (:mod:`quadfmu.fmi.standalone`) when
-    it can be."""
+    it can be; ``sysdef``: the FMU for that system, with its values and stop time
+    (:func:`own_fmus`)."""
     if component not in ALL_FMUS:
         raise BuildError(f"unknown component {component!r}; known: {', '.join(ALL_FMUS)}")
-    model = ALL_FMUS[component]
-    table = load_component(model).VARIABLES
+    model, table, stop_time, system, starts = _for_system(component, stop_time, sysdef)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="quadfmu_build_") as tmp:
         tmp_path = Path(tmp)
-        script, project = _stage(tmp_path, model, "2.0")
+        script, pkg = _stage(tmp_path, model, "2.0", system, starts)
         # the installed PythonFMU, not an FMU's bundled copy (no binaries) that a run in this
-        # process left in sys.modules
+        # process left in sys.modules, with the script and the package of this build
         try:
-            with installed_modules(("pythonfmu",), (script.stem, *_ENTRY_IMPORTS)):
+            with installed_modules(("pythonfmu",), (script.stem, pkg.name)):
                 from pythonfmu import FmuBuilder
 
-                raw = FmuBuilder.build_FMU(script, dest=tmp_path / "out", project_files=project, **FLAGS)
+                raw = FmuBuilder.build_FMU(script, dest=tmp_path / "out", project_files=[pkg], **FLAGS)
         except Exception as err:  # PythonFMU raises plain exceptions
             raise BuildError(f"PythonFMU could not build {model}: {err}") from err
         target = out_dir / f"{model}.fmu"
@@ -163,28 +273,27 @@ def build_fmu(component: str, out_dir: Path, stop_time: float = STOP_TIME,
 
 
 def build_fmu3(component: str, out_dir: Path, stop_time: float = STOP_TIME,
-               step: float = STEP, standalone: bool = True) -> Path:
+               step: float = STEP, standalone: bool = True, sysdef: SystemDef | None = None) -> Path:
     """Build and finish one FMI 3.0 co-simulation FMU with pythonfmu3, from the same component
-    (``standalone`` as for :func:`build_fmu`)."""
+    (``standalone`` and ``sysdef`` as for :func:`build_fmu`)."""
     if installed_package("pythonfmu3") is None:
         raise BuildError("FMI 3.0 FMUs need pythonfmu3 (pip install pythonfmu3==0.3.4): it is not installed")
     if component not in ALL_FMUS:
         raise BuildError(f"unknown component {component!r}; known: {', '.join(ALL_FMUS)}")
-    model = ALL_FMUS[component]
-    table = load_component(model).VARIABLES
+    model, table, stop_time, system, starts = _for_system(component, stop_time, sysdef)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="quadfmu_build3_") as tmp:
         tmp_path = Path(tmp)
-        script, project = _stage(tmp_path, model, "3.0")
+        script, pkg = _stage(tmp_path, model, "3.0", system, starts)
         try:
             # the flags are set again, whole, by fix_model_description3 (pythonfmu3 writes
             # canHandleVariableCommunicationStepSize from another option's value); the installed
             # pythonfmu3, as for build_fmu
-            with installed_modules(("pythonfmu3",), (script.stem, *_ENTRY_IMPORTS)):
+            with installed_modules(("pythonfmu3",), (script.stem, pkg.name)):
                 from pythonfmu3 import FmuBuilder
 
-                raw = FmuBuilder.build_FMU(script, dest=tmp_path / "out", project_files=project)
+                raw = FmuBuilder.build_FMU(script, dest=tmp_path / "out", project_files=[pkg])
         except Exception as err:  # pythonfmu3 raises plain exceptions
             raise BuildError(f"pythonfmu3 could not build {model}: {err}") from err
         target = out_dir / f"{model}.fmu"
@@ -269,19 +378,22 @@ def build_all(fmu_dir: Path = ROOT / "fmus", ssp_dir: Path = ROOT / "ssp",
         fmus[comp] = build_fmu(comp, Path(fmu_dir), standalone=standalone)
         log(f"built {fmus[comp]}")
     systems: dict[str, tuple[Path, Path | None]] = {}
+    carried = {}
     for sysdef in SYSTEMS.values():
-        ssp = write_ssp(fmus, Path(ssp_dir) / f"{sysdef.ssp}.ssp",
+        carried[sysdef.name] = own = _system_fmus(fmus, sysdef, Path(fmu_dir), build_fmu, standalone, log)
+        ssp = write_ssp(own, Path(ssp_dir) / f"{sysdef.ssp}.ssp",
                         source_dir=Path(ssp_dir) / sysdef.ssp, sysdef=sysdef)
         log(f"wrote {ssp}")
         box = None
         if container:
             from quadfmu.fmi.container import build_container
 
-            box = build_container(fmus, Path(fmu_dir) / f"{sysdef.container}.fmu", sysdef=sysdef)
+            box = build_container(own, Path(fmu_dir) / f"{sysdef.container}.fmu", sysdef=sysdef)
             log(f"built {box}")
         systems[sysdef.name] = (ssp, box)
     stand_ssp, stand_box = systems["stand"]
-    result = BuildResult(fmus=fmus, ssp=stand_ssp, container=stand_box, systems=systems)
+    result = BuildResult(fmus=fmus, ssp=stand_ssp, container=stand_box, systems=systems,
+                         system_fmus=carried)
     if fmi3:
         add_fmi3(result, Path(fmu_dir), Path(ssp_dir), log, standalone, container=container)
     return result
@@ -292,13 +404,15 @@ def add_fmi3(result: BuildResult, fmu_dir: Path, ssp_dir: Path, log=print,
     """Build the FMI 3.0 FMUs and systems under ``fmu_dir/fmi3`` and ``ssp_dir/fmi3`` into
     ``result`` (its ``fmus3`` and ``systems3``; with ``container``, each system's FMI 3.0
     container FMU beside the FMUs, ``containers3``)."""
-    result.fmus3.update(build_all3(fmu_dir / FMI3_DIR, ssp_dir / FMI3_DIR, log, standalone))
+    fmus3, carried = build_all3(fmu_dir / FMI3_DIR, ssp_dir / FMI3_DIR, log, standalone)
+    result.fmus3.update(fmus3)
+    result.system_fmus3.update(carried)
     result.systems3.update({s.name: ssp_dir / FMI3_DIR / f"{s.ssp}.ssp" for s in SYSTEMS.values()})
     if container:  # FMPy's container runtime, as an FMI 3.0 FMU over the FMI 3.0 FMUs
         from quadfmu.fmi.container import build_container
 
         for sysdef in SYSTEMS.values():
-            box = build_container(result.fmus3, fmu_dir / FMI3_DIR / f"{sysdef.container}.fmu",
+            box = build_container(carried[sysdef.name], fmu_dir / FMI3_DIR / f"{sysdef.container}.fmu",
                                   sysdef=sysdef, fmi3=True)
             log(f"built {box}")
             result.containers3[sysdef.name] = box
@@ -313,16 +427,31 @@ def notes3() -> list[str]:
     return [note for note, fmi2 in pairs if note and note != fmi2]
 
 
-def build_all3(fmu_dir: Path, ssp_dir: Path, log=print, standalone: bool = True) -> dict[str, Path]:
+def build_all3(fmu_dir: Path, ssp_dir: Path, log=print,
+               standalone: bool = True) -> tuple[dict[str, Path], dict[str, dict[str, Path]]]:
     """The FMI 3.0 component FMUs and an SSP of each system over them (their container FMUs:
-    :func:`add_fmi3`). Returns component name -> FMU."""
+    :func:`add_fmi3`). Returns component name -> FMU, and system name -> the FMUs its SSP
+    carries (:attr:`BuildResult.system_fmus3`)."""
     for note in notes3():
         log(note)
     fmus = {}
     for comp in ALL_FMUS:
         fmus[comp] = build_fmu3(comp, Path(fmu_dir), standalone=standalone)
         log(f"built {fmus[comp]}")
+    carried = {}
     for sysdef in SYSTEMS.values():
-        ssp = write_ssp(fmus, Path(ssp_dir) / f"{sysdef.ssp}.ssp", sysdef=sysdef)
+        carried[sysdef.name] = own = _system_fmus(fmus, sysdef, Path(fmu_dir), build_fmu3, standalone, log)
+        ssp = write_ssp(own, Path(ssp_dir) / f"{sysdef.ssp}.ssp", sysdef=sysdef)
         log(f"wrote {ssp}")
-    return fmus
+    return fmus, carried
+
+
+def _system_fmus(fmus: dict[str, Path], sysdef: SystemDef, fmu_dir: Path, build, standalone: bool,
+                 log) -> dict[str, Path]:
+    """The FMUs of ``sysdef``: built for it (:func:`own_fmus`) into ``fmu_dir/<system>/`` with
+    ``build`` (:func:`build_fmu` or :func:`build_fmu3`), the stand's ``fmus`` for the rest."""
+    out = {comp: fmus[comp] for comp in sysdef.components}
+    for comp in own_fmus(sysdef):
+        out[comp] = build(comp, fmu_dir / sysdef.name, standalone=standalone, sysdef=sysdef)
+        log(f"built {out[comp]}")
+    return out
