@@ -5,12 +5,12 @@ dependency (PythonFMU issue #202), so it loads only into a process that already 
 (FMPy, libcosimpy). A C host (FMI Library, fmusim, OMSimulator, a C++ master) fails with
 ``undefined symbol: _Py_NoneStruct``. The build therefore compiles ``native/pyfmu_loader.c``
 once, with the building interpreter's values, and puts the result in every FMU as
-``binaries/linux64/<modelIdentifier>.so``; PythonFMU's binary goes beside it, unchanged, as
-``binaries/linux64/libpythonfmu-export.so``. On the first ``fmi2Instantiate`` the loader
-(``native/pystart.c``) uses the host's Python if the process has one, else the interpreter
-bundled in a standalone FMU (:mod:`quadfmu.fmi.standalone`), else the building interpreter,
-else any ``libpython3.{13..8}`` it finds, starts it, then forwards every FMI call
-(docs/interop.md; docs/pythonfmu-202.md). What the FMU was built with is read from
+``binaries/linux64/<modelIdentifier>.so`` in place of PythonFMU's binary, which is neither
+shipped nor loaded: the loader serves every FMI call over the Python slave itself
+(``native/pyslave.c``). On the first ``fmi2Instantiate`` it (``native/pystart.c``) uses the
+host's Python if the process has one, else the interpreter bundled in a standalone FMU
+(:mod:`quadfmu.fmi.standalone`), else the building interpreter, else any
+``libpython3.{13..8}`` it finds, and starts it (docs/interop.md; docs/pythonfmu-202.md). What the FMU was built with is read from
 ``resources/python-runtime/python.cfg``, so no path of this machine is compiled in. The
 container FMUs get the loader's container variant (``QFMU_CONTAINER``) in front of FMPy's
 container runtime: it checks that every inner FMU can start before the runtime, which aborts
@@ -40,14 +40,33 @@ from xml.etree import ElementTree
 NATIVE = Path(__file__).resolve().parent / "native"
 SOURCE = NATIVE / "pyfmu_loader.c"
 """The FMI 2.0 front end (the exports and the forwarding)."""
-SOURCES = (SOURCE, NATIVE / "pystart.c", NATIVE / "qfmu_platform.c", NATIVE / "pyslave.c")
+SOURCES = (SOURCE, NATIVE / "pystart.c", NATIVE / "qfmu_platform.c", NATIVE / "pyslave.c", NATIVE / "probe.c")
 """What the loader is compiled from: the front end, finding and starting Python (FMI-free),
-the operating-system calls, and the direct calls into the Python slave (FMI-free; with their
-headers ``pystart.h``, ``qfmu_platform.h`` and ``pyslave.h``)."""
-HEADERS = (NATIVE / "pystart.h", NATIVE / "qfmu_platform.h", NATIVE / "instances.h", NATIVE / "registry.h",
-           NATIVE / "pyslave.h")
+the operating-system calls, the Python slave served (FMI-free) and the containers' probe of
+their inner FMUs; with their headers and the core the front ends share (``registry.h``,
+``description.h``) and the binaries' names (``binaries.h``)."""
+HEADERS = (NATIVE / "pystart.h", NATIVE / "qfmu_platform.h", NATIVE / "description.h", NATIVE / "registry.h",
+           NATIVE / "pyslave.h", NATIVE / "probe.h", NATIVE / "binaries.h")
+
+
+def _binary_names() -> dict[str, str]:
+    """The binaries' names as ``native/binaries.h`` defines them (non-Windows branch first, then
+    Windows), so that C and Python name them in one place: ``{"QFMU_CONTAINER_RUNTIME": ...,
+    "QFMU_CONTAINER_RUNTIME_WIN64": ...}``."""
+    import re
+
+    text = (NATIVE / "binaries.h").read_text()
+    win, _, posix = text.partition("#else")
+    names: dict[str, str] = {}
+    for part, suffix in ((posix, ""), (win, "_WIN64")):
+        for key, value in re.findall(r'#define (QFMU_\w+) "([^"]+)"', part):
+            names.setdefault(key + suffix, value)
+    return names
+
+
 REAL_BINARY = "libpythonfmu-export.so"
-"""Where PythonFMU's own binary goes (its SONAME), beside the loader."""
+"""The file name of PythonFMU 0.7.0's Linux binary: not shipped in the FMUs; the reference the
+tests compare the loader's calls with (:func:`pythonfmu_binary`)."""
 
 DOCS = "docs/interop.md"
 _EXPORTS = ("fmi2Instantiate", "fmi2DoStep", "finalizePythonInterpreter")
@@ -166,8 +185,8 @@ def container_loader() -> Loader:
     return compile_loader(container=True)
 
 
-CONTAINER_RUNTIME = "libfmpy-container.so"
-"""Where FMPy's container runtime goes, beside the container variant of the loader."""
+CONTAINER_RUNTIME = _binary_names()["QFMU_CONTAINER_RUNTIME"]
+"""Where FMPy's container runtime goes, beside the container variant of the loader (binaries.h)."""
 CONTAINER_INNER = "resources/container-inner.cfg"
 
 
@@ -185,22 +204,30 @@ def _wrap_container_at(entries: dict[str, bytes], models: list[str], loader: Loa
     return True
 
 
-def _wrap_at(entries: dict[str, bytes], loader: Loader, folder: str, suffix: str, real_name: str,
-             built_by: str) -> bool:
-    """``loader`` in front of the binary ``binaries/<folder>/<modelIdentifier><suffix>``, which
-    moves beside it as ``real_name``; False when the loader could not be built."""
+def _wrap_at(entries: dict[str, bytes], loader: Loader, folder: str, suffix: str, built_by: str) -> bool:
+    """``loader`` in place of the binary ``binaries/<folder>/<modelIdentifier><suffix>`` that
+    ``built_by`` put there (which is dropped: the loader serves every call itself); False when
+    the loader could not be built."""
     if loader.binary is None:
         return False
     cosim = ElementTree.fromstring(entries["modelDescription.xml"]).find("CoSimulation")
     identifier = cosim.get("modelIdentifier", "") if cosim is not None else ""
     name = f"binaries/{folder}/{identifier}{suffix}"
-    real = f"binaries/{folder}/{real_name}"
-    if not identifier or name not in entries or real in entries:
-        raise ValueError(f"not an FMU as {built_by} builds them: no {name} to wrap, or {real} "
-                         "is there already")
-    entries[real] = entries[name]
+    if not identifier or name not in entries:
+        raise ValueError(f"not an FMU as {built_by} builds them: no {name} to replace")
     entries[name] = loader.binary
     return True
+
+
+def pythonfmu_binary(fmi3: bool = False) -> Path | None:
+    """The installed PythonFMU's (or pythonfmu3's) Linux binary: what the tests compare the
+    loader's calls with, call by call; None when the package is not installed."""
+    from quadfmu.fmi.packaging import installed_package
+
+    package = installed_package("pythonfmu3" if fmi3 else "pythonfmu")
+    path = package / "resources" / "binaries" / (PLATFORM3 if fmi3 else "linux64") / REAL_BINARY \
+        if package is not None else None
+    return path if path is not None and path.is_file() else None
 
 
 def _add_runtime(entries: dict[str, bytes], bundle) -> None:
@@ -226,7 +253,7 @@ def wrap_binary(entries: dict[str, bytes], loader: Loader, bundle=None) -> bool:
     :class:`quadfmu.fmi.standalone.Bundle` with files, the bundled interpreter. Returns whether
     it did: not when the loader could not be built. ``binaries/win64`` is left alone
     (docs/interop.md, Windows)."""
-    if not _wrap_at(entries, loader, "linux64", ".so", REAL_BINARY, "PythonFMU 0.7.0"):
+    if not _wrap_at(entries, loader, "linux64", ".so", "PythonFMU 0.7.0"):
         return False
     _add_runtime(entries, bundle)
     return True
@@ -235,9 +262,6 @@ def wrap_binary(entries: dict[str, bytes], loader: Loader, bundle=None) -> bool:
 # -- FMI 3.0 ---------------------------------------------------------------------------------
 SOURCE3 = NATIVE / "pyfmu_loader3.c"
 """The FMI 3.0 front end: the same Python start part (``pystart.c``), the fmi3 exports."""
-REAL_BINARY3 = "libpythonfmu3-export.so"
-"""Where pythonfmu3's own binary goes, beside the loader (its SONAME is PythonFMU's; the file
-name tells them apart in a process that runs FMUs of both versions)."""
 PLATFORM3 = "x86_64-linux"
 """FMI 3.0's name for the platform the loader is built for."""
 _EXPORTS3 = ("fmi3InstantiateCoSimulation", "fmi3DoStep", "fmi3EnterInitializationMode",
@@ -290,11 +314,11 @@ def wrap_container3(entries: dict[str, bytes], models: list[str]) -> bool:
 
 def wrap_binary3(entries: dict[str, bytes], loader: Loader, bundle=None) -> bool:
     """Put the FMI 3.0 loader in front of pythonfmu3's Linux binary in a pythonfmu3-built FMU's
-    ``entries``, in place (``binaries/x86_64-linux/<modelIdentifier>.so``; pythonfmu3's binary
-    goes beside it as :data:`REAL_BINARY3`), with the same runtime record and bundled
+    ``entries``, in place of pythonfmu3's binary (``binaries/x86_64-linux/<modelIdentifier>.so``,
+    not shipped), with the same runtime record and bundled
     interpreter as :func:`wrap_binary` writes. Returns whether it did: not when the loader
     could not be built. ``binaries/x86_64-windows``: :func:`wrap_binary3_win64`."""
-    if not _wrap_at(entries, loader, PLATFORM3, ".so", REAL_BINARY3, "pythonfmu3 0.3.4"):
+    if not _wrap_at(entries, loader, PLATFORM3, ".so", "pythonfmu3 0.3.4"):
         return False
     _add_runtime(entries, bundle)
     return True
@@ -305,7 +329,7 @@ def wrap_binary3(entries: dict[str, bytes], loader: Loader, bundle=None) -> bool
 MINGW = "x86_64-w64-mingw32-gcc"
 """The cross compiler the win64 loader is built with (Debian/Ubuntu: gcc-mingw-w64-x86-64)."""
 REAL_BINARY_WIN64 = "pythonfmu-export.dll"
-"""Where PythonFMU's own win64 DLL goes (the name it gives itself), beside the win64 loader."""
+"""The name PythonFMU's win64 DLL gives itself (not shipped: the loader serves every call)."""
 WIN64_SOURCES = (*SOURCES, NATIVE / "qfmu_platform_win32.c")
 """The same sources as on Linux; ``qfmu_platform.c`` includes the win32 calls under _WIN32."""
 
@@ -427,7 +451,7 @@ def container_loader_win64() -> Loader:
     return _win64_loaders()[True]
 
 
-CONTAINER_RUNTIME_WIN64 = "fmpy-container.dll"
+CONTAINER_RUNTIME_WIN64 = _binary_names()["QFMU_CONTAINER_RUNTIME_WIN64"]
 """Where FMPy's win64 container runtime goes, beside the container variant of the win64 loader."""
 
 
@@ -440,14 +464,13 @@ def wrap_container_win64(entries: dict[str, bytes], models: list[str]) -> bool:
 
 
 def wrap_binary_win64(entries: dict[str, bytes], loader: Loader) -> bool:
-    """Put the win64 loader in front of PythonFMU's win64 DLL in ``entries``, in place, as
-    :func:`wrap_binary` does on Linux: PythonFMU's DLL moves to ``binaries/win64/`` +
-    :data:`REAL_BINARY_WIN64`. Returns whether it did: not when the loader could not be built."""
-    return _wrap_at(entries, loader, "win64", ".dll", REAL_BINARY_WIN64, "PythonFMU 0.7.0")
+    """Put the win64 loader in place of PythonFMU's win64 DLL in ``entries`` (not shipped), as
+    :func:`wrap_binary` does on Linux. Returns whether it did: not when the loader could not be
+    built."""
+    return _wrap_at(entries, loader, "win64", ".dll", "PythonFMU 0.7.0")
 
 REAL_BINARY3_WIN64 = "pythonfmu3-export.dll"
-"""Where pythonfmu3's own win64 DLL goes, beside the FMI 3.0 win64 loader (it calls itself
-pythonfmu-export.dll, as PythonFMU's does: the file name tells them apart in one process)."""
+"""The name pythonfmu3's win64 DLL was shipped under before the loader served every call."""
 PLATFORM3_WIN64 = "x86_64-windows"
 """FMI 3.0's name for win64."""
 
@@ -476,9 +499,9 @@ def wrap_container3_win64(entries: dict[str, bytes], models: list[str]) -> bool:
 
 
 def wrap_binary3_win64(entries: dict[str, bytes], loader: Loader) -> bool:
-    """Put the FMI 3.0 win64 loader in front of pythonfmu3's win64 DLL in a pythonfmu3-built
-    FMU's ``entries``, in place (``binaries/x86_64-windows/<modelIdentifier>.dll``; pythonfmu3's
-    DLL goes beside it as :data:`REAL_BINARY3_WIN64`). The runtime record :func:`wrap_binary3`
+    """Put the FMI 3.0 win64 loader in place of pythonfmu3's win64 DLL in a pythonfmu3-built
+    FMU's ``entries`` (``binaries/x86_64-windows/<modelIdentifier>.dll``; pythonfmu3's DLL is not
+    shipped). The runtime record :func:`wrap_binary3`
     writes is the same file for both platforms. Returns whether it did: not when the loader
     could not be built."""
-    return _wrap_at(entries, loader, PLATFORM3_WIN64, ".dll", REAL_BINARY3_WIN64, "pythonfmu3 0.3.4")
+    return _wrap_at(entries, loader, PLATFORM3_WIN64, ".dll", "pythonfmu3 0.3.4")

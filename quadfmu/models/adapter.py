@@ -53,7 +53,6 @@ Only the standard library is imported: this module runs inside the FMUs of both 
 
 from __future__ import annotations
 
-import _thread
 import ctypes
 import dataclasses
 import functools
@@ -131,7 +130,11 @@ def _compensate_pythonfmu(slave: Any, instance_alive: bool = True) -> None:
     calls a method of whatever object reused its memory. This was seen in the test suite: an
     ``AttributeError: '_FuncPtr' object has no attribute '_get_log_queue'``, then a
     segmentation fault. One extra reference to each, taken here, is what that second
-    release gives back."""
+    release gives back. The project's native loader, which serves the FMUs' calls in place of
+    those binaries (quadfmu/fmi/native/pyslave.c), drops nothing: it marks the classes it
+    instantiates ``_qfmu_native_loader``, and nothing is taken for them."""
+    if getattr(type(slave), "_qfmu_native_loader", False):
+        return
     _incref(type(slave))
     if instance_alive:
         _incref(slave)
@@ -149,11 +152,6 @@ INSTANTIATED, INITIALIZATION, STEPPING, TERMINATED, ERROR = (
     "instantiated", "initializationMode", "slaveInitialized", "terminated", "error")
 STATE_FORMAT = 2
 """Version of the FMU state's layout."""
-START_TIME_VR = 0x7FFFFFF0
-"""A value reference no model description declares: the FMI 3.0 native loader sets it, in the
-Instantiated state, to fmi3EnterInitializationMode's startTime, which pythonfmu3 0.3.4 drops
-(:mod:`quadfmu.models.slave3`). ``quadfmu/fmi/native/pyfmu_loader3.c`` has the same number."""
-_START_TIME_VRS = [START_TIME_VR]
 
 
 class StateError(QuadFmuError):
@@ -258,7 +256,6 @@ class CoreAdapter:
         self.params: Any = None
         self.core: Any = None
         self._register_table(table)
-        _CREATED[_thread.get_ident()] = weakref.ref(self)  # for the native loader: _take_created
 
     # -- front-end hooks -----------------------------------------------------------------
     def _register_table(self, table: tuple[Var, ...]) -> None:
@@ -363,8 +360,6 @@ class CoreAdapter:
                 if prefix is not None and vrs == prefix[0]:  # the first inputs, in order
                     self._values[prefix[1]] = values
                     return
-            if vrs == _START_TIME_VRS:  # the loader's startTime (see START_TIME_VR)
-                return self._start_at(values[0])
             self._allow(self._call("set_real"), _SETTABLE)
             self._check_kind("Real", vrs)
             self._set_many(vrs, values)
@@ -646,14 +641,3 @@ _SETTABLE = frozenset({INSTANTIATED, INITIALIZATION, STEPPING})
 _STEPPING_OR_ERROR = frozenset({STEPPING, ERROR})
 _LIVE: weakref.WeakSet[CoreAdapter] = weakref.WeakSet()
 """The instances alive in this process (see :meth:`CoreAdapter._fmu_state_from_bytes`)."""
-_CREATED: dict[int, Callable[[], CoreAdapter | None]] = {}
-"""Thread id -> the instance that thread created last (a weak reference)."""
-
-
-def _take_created() -> CoreAdapter | None:
-    """The instance the calling thread created last, once (None if there is none, or it is
-    gone). The native loader calls this right after PythonFMU's ``fmi2Instantiate`` or
-    ``fmi2Reset`` returned on the same thread, to serve the hot calls (set and get the values,
-    take a step) straight into the instance (quadfmu/fmi/native/pyslave.h)."""
-    ref = _CREATED.pop(_thread.get_ident(), None)
-    return ref() if ref is not None else None

@@ -13,11 +13,11 @@ bookkeeping, the same code as in the FMI 2.0 FMUs, and this front end, which
 * refuses a step with the status fmi3Error itself (pythonfmu3 takes a status from
   ``do_step``); other refusals raise, as in FMI 2.0, and the native loader answers fmi3Error.
 
-pythonfmu3 0.3.4 never hands ``fmi3EnterInitializationMode``'s startTime to Python. The
-native loader in front of its binary (``quadfmu/fmi/native/pyfmu_loader3.c``) passes it, before
-it forwards the call, as ``fmi3SetFloat64`` of the reserved value reference
-:data:`START_TIME_VR`, which the adapter takes only in the Instantiated state. Without the
-loader the start time is 0.
+pythonfmu3 0.3.4's binary never hands ``fmi3EnterInitializationMode``'s startTime to Python.
+The project's native loader, which serves the FMUs' calls in its place
+(``quadfmu/fmi/native/pyfmu_loader3.c``), calls ``setup_experiment(startTime, stopTime,
+tolerance)`` first, as PythonFMU does in FMI 2.0; under pythonfmu3's own binary the start time
+is 0.
 
 Only the standard library and pythonfmu3 are imported: this module runs inside the FMUs.
 """
@@ -41,14 +41,13 @@ from quadfmu.models.adapter import (
     ERROR,
     INITIALIZATION,
     INSTANTIATED,
-    START_TIME_VR,
     STEPPING,
     TERMINATED,
     CoreAdapter,
     Var,
 )
 
-__all__ = ["START_TIME_VR", "TIME", "CoreSlave3", "Fmi3Slave"]
+__all__ = ["TIME", "CoreSlave3", "Fmi3Slave"]
 
 _CAUSALITY = {"input": Fmi3Causality.input, "output": Fmi3Causality.output,
               "parameter": Fmi3Causality.parameter,

@@ -1,15 +1,16 @@
-"""Drive one FMU through a fixed script of FMI 2.0 calls and print a transcript (JSON).
+"""Drive one FMU through a fixed script of every FMI 2.0 call and print a transcript (JSON).
 
-    python direct_calls_driver.py FMU
+    python direct_calls_driver.py FMU [reference]
 
-The script covers what the native loader serves directly (quadfmu/fmi/native/pyslave.h) and
-what surrounds it: steps with inputs set and outputs read, refusals of each served call (an
-output set, an unknown value reference read, a step at the wrong time, a NaN input that puts
-the slave in its error state), the two status values of the last step, a category filter on
-the log, fmi2Reset and steps after it, an FMU state saved and restored. The transcript holds
+The script calls every fmi2 function the standard has for co-simulation: steps with inputs set
+and outputs read, refusals of each call (an output set, an unknown value reference read, a
+step at the wrong time, a NaN input that puts the slave in its error state), the Integer,
+Boolean calls, the status inquiries (those PythonFMU answers and those it does not
+support), the derivative calls and fmi2CancelStep, a category filter on the log, fmi2Reset and
+steps after it, an FMU state saved, restored, serialized and deserialized. The transcript holds
 every call's status, every value read (as hex, bit for bit) and every message logged, in
-order, and whether the loader served the calls directly (``qfmuDirectCalls``). Run it with and
-without ``QUADFMU_DIRECT_CALLS=0``: the transcripts must be equal but for that flag.
+order. With ``reference`` the FMU's binary is replaced by the installed PythonFMU's, which the
+loader's answers are compared with (tests/fmu/test_direct_calls.py).
 """
 
 from __future__ import annotations
@@ -35,8 +36,13 @@ events: list = []
 
 def main() -> None:
     path = sys.argv[1]
+    reference = sys.argv[2:] == ["reference"]
     md = read_model_description(path)
     unzipped = extract(path)
+    if reference:  # PythonFMU's own binary in place of the loader
+        from quadfmu.fmi.loader import pythonfmu_binary
+
+        shutil.copyfile(pythonfmu_binary(), f"{unzipped}/binaries/linux64/{md.coSimulation.modelIdentifier}.so")
     slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped,
                       modelIdentifier=md.coSimulation.modelIdentifier, instanceName="inst")
 
@@ -52,9 +58,8 @@ def main() -> None:
     slave.instantiate(callbacks=callbacks, loggingOn=True)
     lib = slave.dll
     comp = slave.component
-    direct = lib.qfmuDirectCalls
-    direct.argtypes, direct.restype = [ctypes.c_void_p], ctypes.c_int
-    events.append(["direct", direct(comp)])
+    if not reference:  # the loader's messages of which Python it uses: PythonFMU has none
+        del events[:]
 
     real = {v.name: v.valueReference for v in md.modelVariables if v.type == "Real"}
     outputs = [real[v.name] for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
@@ -79,6 +84,59 @@ def main() -> None:
     def step(t: float, h: float = 1e-3) -> int:
         return call("step", raw_step, comp, t, h, 1)
 
+    kinds = {v.name: (v.type, v.valueReference) for v in md.modelVariables}
+    ints = [vr for kind, vr in kinds.values() if kind == "Integer"]
+    bools = [vr for kind, vr in kinds.values() if kind == "Boolean"]
+    ctype = {"Integer": ctypes.c_int, "Boolean": ctypes.c_int}
+
+    def get_typed(kind: str, vrs: list[int]) -> None:
+        n = len(vrs)
+        out = (ctype[kind] * n)()
+        if call(f"get{kind}", getattr(lib, f"fmi2Get{kind}"), comp, (ctypes.c_uint * n)(*vrs), n, out) == 0:
+            events.append(["values", list(out)])
+
+    def set_typed(kind: str, vrs: list[int], values: list[int]) -> None:
+        n = len(vrs)
+        call(f"set{kind}", getattr(lib, f"fmi2Set{kind}"), comp, (ctypes.c_uint * n)(*vrs), n,
+             (ctype[kind] * n)(*values))
+
+    def typed_calls() -> None:
+        for kind, vrs in (("Integer", ints), ("Boolean", bools)):
+            if vrs:
+                get_typed(kind, vrs)
+                set_typed(kind, vrs[:1], [0])
+            get_typed(kind, [real[next(iter(real))]])  # a Real asked for as this type: refused
+        # (no String call: the FMUs have none, and PythonFMU's binary, the reference, drops
+        # references on each refused one and crashes soon after: test_c_host.py tests them)
+
+    def unsupported() -> None:
+        none = (ctypes.c_uint * 1)(0)
+        value = (fmi2Real * 1)(0.0)
+        order = (ctypes.c_int * 1)(1)
+        call("directional", lib.fmi2GetDirectionalDerivative, comp, none, 1, none, 1, value, value)
+        call("inputDerivatives", lib.fmi2SetRealInputDerivatives, comp, none, 1, order, value)
+        call("outputDerivatives", lib.fmi2GetRealOutputDerivatives, comp, none, 1, order, value)
+        call("cancel", lib.fmi2CancelStep, comp)
+        out_status, out_int, out_str = ctypes.c_int(), ctypes.c_int(), ctypes.c_char_p()
+        call("status", lib.fmi2GetStatus, comp, 0, ctypes.byref(out_status))
+        call("integerStatus", lib.fmi2GetIntegerStatus, comp, 0, ctypes.byref(out_int))
+        call("stringStatus", lib.fmi2GetStringStatus, comp, 0, ctypes.byref(out_str))
+        t, done = fmi2Real(), fmi2Boolean()
+        call("realStatus", lib.fmi2GetRealStatus, comp, 0, ctypes.byref(t))  # fmi2DoStepStatus: Discard
+        call("booleanStatus", lib.fmi2GetBooleanStatus, comp, 0, ctypes.byref(done))
+
+    def serialized(state: ctypes.c_void_p) -> ctypes.c_void_p:
+        size = ctypes.c_size_t()
+        call("stateSize", lib.fmi2SerializedFMUstateSize, comp, state, ctypes.byref(size))
+        buf = ctypes.create_string_buffer(size.value)
+        call("serialize", lib.fmi2SerializeFMUstate, comp, state, buf, size)
+        back = ctypes.c_void_p()
+        call("deserialize", lib.fmi2DeSerializeFMUstate, comp, buf, size, ctypes.byref(back))
+        bad = ctypes.create_string_buffer(b"{not a state}")
+        other = ctypes.c_void_p()
+        call("deserializeBad", lib.fmi2DeSerializeFMUstate, comp, bad, len(bad.raw) - 1, ctypes.byref(other))
+        return back
+
     def statuses() -> None:
         t = fmi2Real()
         done = fmi2Boolean()
@@ -98,13 +156,19 @@ def main() -> None:
         return t
 
     u0 = [1.0 + 0.5 * i for i in range(len(inputs))]
+    typed_calls()  # in the instantiated state
     call("setup", lib.fmi2SetupExperiment, comp, 0, 0.0, 0.0, 0, 0.0)
     statuses()
+    call("setupAgain", lib.fmi2SetupExperiment, comp, 1, 1e-6, 0.0, 1, 10.0)
     call("enter", lib.fmi2EnterInitializationMode, comp)
+    call("enterAgain", lib.fmi2EnterInitializationMode, comp)  # refused: not instantiated
     get_real(outputs)
     call("exit", lib.fmi2ExitInitializationMode, comp)
+    call("exitAgain", lib.fmi2ExitInitializationMode, comp)  # refused
     t = run(0.0, 5, u0)
     statuses()
+    typed_calls()  # in the stepping state: a fixed parameter refused
+    unsupported()
     set_real(outputs[:1], [1.0])           # an output: refused (the slave raises)
     get_real([len(md.modelVariables) + 7])  # no such variable: refused
     get_real([])
@@ -118,7 +182,12 @@ def main() -> None:
     t = run(t, 2, u0)
     call("setState", lib.fmi2SetFMUstate, comp, state)
     run(t_saved, 2, u0)
+    back = serialized(state)
+    call("setDeserialized", lib.fmi2SetFMUstate, comp, back)
+    run(t_saved, 1, u0)
+    call("getStateAgain", lib.fmi2GetFMUstate, comp, ctypes.byref(back))  # updates the state
     call("freeState", lib.fmi2FreeFMUstate, comp, ctypes.byref(state))
+    call("freeDeserialized", lib.fmi2FreeFMUstate, comp, ctypes.byref(back))
     categories = (ctypes.c_char_p * 1)(b"logStatusError")
     call("debugLogging", lib.fmi2SetDebugLogging, comp, 1, 1, categories)
     step(t + 5.0)                          # refused, logged in logStatusError
@@ -131,14 +200,16 @@ def main() -> None:
     step(t)                                # not logged: logging off
     call("debugLogging", lib.fmi2SetDebugLogging, comp, 1, 0, None)
     call("reset", lib.fmi2Reset, comp)
-    events.append(["direct", direct(comp)])
     call("setup", lib.fmi2SetupExperiment, comp, 0, 0.0, 0.0, 0, 0.0)
     call("enter", lib.fmi2EnterInitializationMode, comp)
     call("exit", lib.fmi2ExitInitializationMode, comp)
     run(0.0, 5, u0)
     statuses()
     call("terminate", lib.fmi2Terminate, comp)
+    call("terminateAgain", lib.fmi2Terminate, comp)  # refused
     step(5e-3)                             # after fmi2Terminate: refused
+    call("resetAfterTerminate", lib.fmi2Reset, comp)
+    statuses()
     slave.freeInstance()
     shutil.rmtree(unzipped, ignore_errors=True)
     print("TRANSCRIPT " + json.dumps(events))

@@ -1,68 +1,57 @@
 /*
- * pyfmu_loader.c -- a loader shim for FMI 2.0 FMUs built with PythonFMU (Linux).
+ * pyfmu_loader.c -- the FMI 2.0 front end of quadfmu's native loader (Linux; win64 with
+ * qfmu_platform_win32.c): the FMI 2.0 types and a thin table of the 34 fmi2 exports over the
+ * core (registry.h: the registry, the take that holds an instance for a call, the logger's
+ * settings; description.h: the GUID check) and the Python slave (pyslave.h), for FMUs whose
+ * Python side is a PythonFMU 0.7.0 slave.
  *
- * PythonFMU 0.7.0's binary (binaries/linux64/<modelIdentifier>.so) uses libpython's symbols
- * but does not declare libpython as a dependency, so it loads only in a process that already
- * has Python (FMPy, libcosimpy).  In a C host (FMI Library, fmusim, ...) dlopen fails with
- * "undefined symbol: _Py_NoneStruct".
+ * It is compiled, together with pystart.c (finding and starting Python, FMI-free), pyslave.c
+ * and qfmu_platform.c, into binaries/linux64/<modelIdentifier>.so, and links nothing but libc.
+ * No binary of PythonFMU is shipped or loaded: every call is served here, with the statuses,
+ * messages and log categories PythonFMU 0.7.0's C++ layer gives (tests/fmu/test_direct_calls.py
+ * compares the two call by call), but for what would crash or abort a host there: every
+ * pointer a host passes is checked (the instance against the registry, states against their
+ * instance, arrays and strings against NULL), a NULL instance name or resource location is
+ * refused, the resource location is decoded whole (PythonFMU decoded only %20), and the FMI
+ * functions PythonFMU does not implement answer its messages and statuses.  fmi2GetVersion and
+ * fmi2GetTypesPlatform answer by themselves.  On the first fmi2Instantiate pystart.c finds and
+ * starts Python; whatever fails, fmi2Instantiate returns NULL after an fmi2Error message to
+ * the host's logger that names what is missing.  Python, once started, is never finalized.
  *
- * This file is the FMI 2.0 front end: it is compiled, together with pystart.c (finding and
- * starting Python, FMI-free) and qfmu_platform.c (the operating-system calls), into
- * binaries/linux64/<modelIdentifier>.so; PythonFMU's binary is shipped unchanged beside it as
- * binaries/linux64/libpythonfmu-export.so (its own SONAME).  It exports the 34 fmi2 functions
- * and finalizePythonInterpreter, and links nothing but libc.  fmi2GetVersion and
- * fmi2GetTypesPlatform answer by themselves.  On the first fmi2Instantiate it has pystart.c
- * find and start Python (see there for the search), then opens libpythonfmu-export.so
- * (RTLD_NOW|RTLD_LOCAL) from its own folder and forwards every call to it; the component
- * pointer is PythonFMU's own.  Whatever fails, fmi2Instantiate returns NULL after an fmi2Error
- * message to the host's logger that names what is missing; nothing aborts.  The interpreter,
- * once started here, is never finalized (it lives until the process exits), and
- * libpythonfmu-export.so is never unloaded.
+ * With QFMU_ERROR_STATUSES (quadfmu's build sets it), the statuses PythonFMU gives a slave no
+ * way to choose are the one FMI 2.0 names for them: PythonFMU answers fmi2Fatal for any Python
+ * exception and fmi2Discard when do_step returns False, and quadfmu's slaves
+ * (quadfmu/models/slave.py) raise only for errors an instance recovers from and return False
+ * only to refuse a step, with nothing changed: both fmi2Error (section 2.1.3), and the message
+ * is logged with that status too.  Without it the statuses pass unchanged.
  *
- * quadfmu's build (quadfmu/fmi/loader.py) compiles these files once per build and puts the
- * result in every FMU (also the container's inner ones); what the FMU was built with goes in
- * resources/python-runtime/python.cfg, read at run time (pystart.c).  With -DQFMU_CONTAINER the
- * same file is the container's front end, in front of FMPy's container runtime.
+ * With -DQFMU_CONTAINER the same file is the container's front end, in front of FMPy's
+ * container runtime (shipped beside it): it checks every inner FMU first (qfmu_probe_inner,
+ * probe.c) where the runtime would abort the host, then forwards every call, each checked
+ * against the registry as here.
+ *
  * By hand (no libpython, no FMI header needed; with Python.h, PyConfig is used for that X.Y):
  *   cc -O2 -fPIC -shared -fvisibility=hidden -std=c99 -Wall -Wextra -s \
  *      [-DQFMU_HAVE_PYTHON_H -I<python include dir> -DQFMU_PYTHON_VERSION='"3.11"'] \
- *      -Wl,--no-undefined -o <modelIdentifier>.so pyfmu_loader.c pystart.c qfmu_platform.c -ldl -lpthread
- * (-Wl,--no-undefined proves that nothing of libpython is referenced directly.)
+ *      -Wl,--no-undefined -o <modelIdentifier>.so pyfmu_loader.c pystart.c pyslave.c probe.c \
+ *      qfmu_platform.c -ldl -lpthread
  *
- * SPDX-License-Identifier: MIT (to match PythonFMU's licence for an upstream contribution)
+ * SPDX-License-Identifier: MIT
  */
+#include <math.h>
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
-#include <math.h>
-#include <stdlib.h>
-
+#include "binaries.h"
+#include "description.h"
+#include "probe.h"
 #include "pyslave.h"
 #include "pystart.h"
 #include "qfmu_platform.h"
-
-#ifdef QFMU_CONTAINER
-/* The container variant: in front of FMPy's container runtime, which aborts the host process
- * when an inner FMU cannot start.  It checks every inner FMU first (qfmu_probe_inner) and
- * needs no Python of its own; statuses pass unchanged. */
-#ifdef _WIN32
-#define QFMU_REAL_BINARY "fmpy-container.dll"
-#define QFMU_PLATFORM "win64", ".dll"
-#else
-#define QFMU_REAL_BINARY "libfmpy-container.so"
-#define QFMU_PLATFORM "linux64", ".so"
-#endif
-#define QFMU_REAL_WHAT "FMPy's container runtime"
-#else
-#ifdef _WIN32
-#define QFMU_REAL_BINARY "pythonfmu-export.dll" /* the name PythonFMU's win64 DLL gives itself */
-#else
-#define QFMU_REAL_BINARY "libpythonfmu-export.so"
-#endif
-#define QFMU_REAL_WHAT "PythonFMU's binary"
-#endif
+#include "registry.h"
 
 #define EXPORT QFMU_EXPORT
 
@@ -89,194 +78,184 @@ typedef struct {
     fmi2ComponentEnvironment componentEnvironment;
 } fmi2CallbackFunctions;
 
-/* ---- the forwarded functions: X(return type, name, parameters, arguments, value if not loaded) */
-/* forwarded as they are (after their guard, instances.h) */
-#define QFMU_PLAIN(X) \
-    X(fmi2Status, fmi2SetupExperiment, (fmi2Component c, fmi2Boolean td, fmi2Real tol, fmi2Real t0, fmi2Boolean sd, fmi2Real t1), (c, td, tol, t0, sd, t1), fmi2Error) \
-    X(fmi2Status, fmi2EnterInitializationMode, (fmi2Component c), (c), fmi2Error) \
-    X(fmi2Status, fmi2ExitInitializationMode, (fmi2Component c), (c), fmi2Error) \
-    X(fmi2Status, fmi2Terminate, (fmi2Component c), (c), fmi2Error) \
-    X(fmi2Status, fmi2GetInteger, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]), (c, vr, n, v), fmi2Error) \
-    X(fmi2Status, fmi2GetBoolean, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]), (c, vr, n, v), fmi2Error) \
-    X(fmi2Status, fmi2GetString, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]), (c, vr, n, v), fmi2Error) \
-    X(fmi2Status, fmi2SetInteger, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]), (c, vr, n, v), fmi2Error) \
-    X(fmi2Status, fmi2SetBoolean, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]), (c, vr, n, v), fmi2Error) \
-    X(fmi2Status, fmi2SetString, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]), (c, vr, n, v), fmi2Error) \
-    X(fmi2Status, fmi2GetFMUstate, (fmi2Component c, fmi2FMUstate* s), (c, s), fmi2Error) \
-    X(fmi2Status, fmi2SetFMUstate, (fmi2Component c, fmi2FMUstate s), (c, s), fmi2Error) \
-    X(fmi2Status, fmi2FreeFMUstate, (fmi2Component c, fmi2FMUstate* s), (c, s), fmi2Error) \
-    X(fmi2Status, fmi2SerializedFMUstateSize, (fmi2Component c, fmi2FMUstate s, size_t* n), (c, s, n), fmi2Error) \
-    X(fmi2Status, fmi2SerializeFMUstate, (fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n), (c, s, b, n), fmi2Error) \
-    X(fmi2Status, fmi2DeSerializeFMUstate, (fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate* s), (c, b, n, s), fmi2Error) \
-    X(fmi2Status, fmi2GetDirectionalDerivative, (fmi2Component c, const fmi2ValueReference u[], size_t nu, const fmi2ValueReference k[], size_t nk, const fmi2Real dk[], fmi2Real du[]), (c, u, nu, k, nk, dk, du), fmi2Error) \
-    X(fmi2Status, fmi2SetRealInputDerivatives, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[], const fmi2Real v[]), (c, vr, n, o, v), fmi2Error) \
-    X(fmi2Status, fmi2GetRealOutputDerivatives, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[], fmi2Real v[]), (c, vr, n, o, v), fmi2Error) \
-    X(fmi2Status, fmi2CancelStep, (fmi2Component c), (c), fmi2Error) \
-    X(fmi2Status, fmi2GetStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Status* v), (c, k, v), fmi2Error) \
-    X(fmi2Status, fmi2GetIntegerStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Integer* v), (c, k, v), fmi2Error) \
-    X(fmi2Status, fmi2GetStringStatus, (fmi2Component c, const fmi2StatusKind k, fmi2String* v), (c, k, v), fmi2Error)
-/* written out below: served directly (pyslave.h) or followed, when the slave is ours */
-#define QFMU_SERVED(X) \
-    X(fmi2Status, fmi2SetDebugLogging, (fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]), (c, on, n, cat), fmi2Error) \
-    X(fmi2Status, fmi2Reset, (fmi2Component c), (c), fmi2Error) \
-    X(fmi2Status, fmi2GetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]), (c, vr, n, v), fmi2Error) \
-    X(fmi2Status, fmi2SetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]), (c, vr, n, v), fmi2Error) \
-    X(fmi2Status, fmi2DoStep, (fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noPrior), (c, t, h, noPrior), fmi2Error) \
-    X(fmi2Status, fmi2GetRealStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Real* v), (c, k, v), fmi2Error) \
-    X(fmi2Status, fmi2GetBooleanStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Boolean* v), (c, k, v), fmi2Error)
-#define QFMU_FUNCTIONS(X) QFMU_PLAIN(X) QFMU_SERVED(X)
 
-typedef fmi2Component (*fmi2Instantiate_t)(fmi2String, fmi2Type, fmi2String, fmi2String,
-                                           const fmi2CallbackFunctions*, fmi2Boolean, fmi2Boolean);
-
-static struct {
-#define QFMU_FIELD(ret, name, params, args, err) ret(*name) params;
-    QFMU_FUNCTIONS(QFMU_FIELD)
-#undef QFMU_FIELD
-    fmi2Instantiate_t fmi2Instantiate;
-    void (*fmi2FreeInstance)(fmi2Component);
-    void (*finalizePythonInterpreter)(void);
-} R; /* PythonFMU's functions, set once the real binary is loaded */
-
-#include "instances.h" /* the live components and states; every call's checks (issue 17) */
-
-static int state = 0;          /* 0: not tried, 1: ready, -1: failed (message in failure) */
+static int state = 0; /* 0: not tried, 1: ready, -1: failed (message in failure) */
 static char failure[4096];
 
-/* ---- helpers ----------------------------------------------------------------------------- */
-static void fail(const char* fmt, ...) __attribute__((format(printf, 1, 2)));
-static void fail(const char* fmt, ...)
+/* The host's logger; its message is a printf format: every '%' doubled. */
+static void log_to_host(const fmi2CallbackFunctions* f, fmi2String instance, fmi2Status s, const char* category,
+                        const char* msg)
 {
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(failure, sizeof failure, fmt, ap);
-    va_end(ap);
-    state = -1;
-}
-
-static void log_to_host(const fmi2CallbackFunctions* f, fmi2String instance, fmi2Status s,
-                        const char* category, const char* msg)
-{
-    /* The logger's message is a printf format: double every '%'. */
-    char buf[2 * sizeof failure];
-    size_t j = 0;
-    for (const char* p = msg; *p && j + 2 < sizeof buf; ++p) {
-        buf[j++] = *p;
-        if (*p == '%') buf[j++] = '%';
+    size_t len = strlen(msg);
+    char* buf = (char*)malloc(2 * len + 1);
+    if (buf) {
+        size_t j = 0;
+        for (const char* p = msg; *p; ++p) {
+            buf[j++] = *p;
+            if (*p == '%') buf[j++] = '%';
+        }
+        buf[j] = '\0';
     }
-    buf[j] = '\0';
     if (f != NULL && f->logger != NULL)
-        f->logger(f->componentEnvironment, instance ? instance : "", s, category, buf);
+        f->logger(f->componentEnvironment, instance ? instance : "", s, category, buf ? buf : "(out of memory)");
     else
         fprintf(stderr, "[%s] %s\n", instance ? instance : "", msg);
+    free(buf);
 }
 
-/* ---- loading PythonFMU's binary (Python started first, by pystart.c), once ---------------- */
+#define HOST(rec) ((const fmi2CallbackFunctions*)(rec)->host)
+
+#ifdef QFMU_CONTAINER
+/* ==== the container: every call forwarded to FMPy's container runtime ====================== */
+#define QFMU_FORWARDED(X) \
+    X(fmi2SetDebugLogging, (fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]), (c, on, n, cat)) \
+    X(fmi2SetupExperiment, (fmi2Component c, fmi2Boolean td, fmi2Real tol, fmi2Real t0, fmi2Boolean sd, fmi2Real t1), (c, td, tol, t0, sd, t1)) \
+    X(fmi2EnterInitializationMode, (fmi2Component c), (c)) \
+    X(fmi2ExitInitializationMode, (fmi2Component c), (c)) \
+    X(fmi2Terminate, (fmi2Component c), (c)) \
+    X(fmi2Reset, (fmi2Component c), (c)) \
+    X(fmi2GetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]), (c, vr, n, v)) \
+    X(fmi2GetInteger, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]), (c, vr, n, v)) \
+    X(fmi2GetBoolean, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]), (c, vr, n, v)) \
+    X(fmi2GetString, (fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]), (c, vr, n, v)) \
+    X(fmi2SetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]), (c, vr, n, v)) \
+    X(fmi2SetInteger, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]), (c, vr, n, v)) \
+    X(fmi2SetBoolean, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]), (c, vr, n, v)) \
+    X(fmi2SetString, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]), (c, vr, n, v)) \
+    X(fmi2GetFMUstate, (fmi2Component c, fmi2FMUstate* s), (c, s)) \
+    X(fmi2SetFMUstate, (fmi2Component c, fmi2FMUstate s), (c, s)) \
+    X(fmi2FreeFMUstate, (fmi2Component c, fmi2FMUstate* s), (c, s)) \
+    X(fmi2SerializedFMUstateSize, (fmi2Component c, fmi2FMUstate s, size_t* n), (c, s, n)) \
+    X(fmi2SerializeFMUstate, (fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n), (c, s, b, n)) \
+    X(fmi2DeSerializeFMUstate, (fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate* s), (c, b, n, s)) \
+    X(fmi2GetDirectionalDerivative, (fmi2Component c, const fmi2ValueReference u[], size_t nu, const fmi2ValueReference k[], size_t nk, const fmi2Real dk[], fmi2Real du[]), (c, u, nu, k, nk, dk, du)) \
+    X(fmi2SetRealInputDerivatives, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[], const fmi2Real v[]), (c, vr, n, o, v)) \
+    X(fmi2GetRealOutputDerivatives, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[], fmi2Real v[]), (c, vr, n, o, v)) \
+    X(fmi2DoStep, (fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noPrior), (c, t, h, noPrior)) \
+    X(fmi2CancelStep, (fmi2Component c), (c)) \
+    X(fmi2GetStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Status* v), (c, k, v)) \
+    X(fmi2GetRealStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Real* v), (c, k, v)) \
+    X(fmi2GetIntegerStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Integer* v), (c, k, v)) \
+    X(fmi2GetBooleanStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Boolean* v), (c, k, v)) \
+    X(fmi2GetStringStatus, (fmi2Component c, const fmi2StatusKind k, fmi2String* v), (c, k, v))
+
+static struct {
+#define QFMU_FIELD(name, params, args) fmi2Status(*name) params;
+    QFMU_FORWARDED(QFMU_FIELD)
+#undef QFMU_FIELD
+    fmi2Component (*fmi2Instantiate)(fmi2String, fmi2Type, fmi2String, fmi2String, const fmi2CallbackFunctions*,
+                                     fmi2Boolean, fmi2Boolean);
+    void (*fmi2FreeInstance)(fmi2Component);
+} R; /* the runtime's functions */
+
 static void load(void)
 {
-#ifdef QFMU_CONTAINER
-    if (!qfmu_probe_inner(QFMU_PLATFORM, failure, sizeof failure)) {
+    if (!qfmu_probe_inner(QFMU_CONTAINER_PLATFORM2, failure, sizeof failure)) {
         state = -1;
         return;
     }
-    void* h = qfmu_open_here(QFMU_REAL_BINARY, QFMU_REAL_WHAT, failure, sizeof failure);
-#else
-    void* h = qfmu_open_beside(QFMU_REAL_BINARY, QFMU_REAL_WHAT, failure, sizeof failure);
-#endif
+    void* h = qfmu_open_here(QFMU_CONTAINER_RUNTIME, "FMPy's container runtime", failure, sizeof failure);
     if (!h) {
         state = -1;
         return;
     }
-#define QFMU_BIND(ret, name, params, args, err) R.name = (ret(*) params)qfmu_lib_symbol(h, #name);
-    QFMU_FUNCTIONS(QFMU_BIND)
+#define QFMU_BIND(name, params, args) *(void**)(&R.name) = qfmu_lib_symbol(h, #name);
+    QFMU_FORWARDED(QFMU_BIND)
 #undef QFMU_BIND
-    R.fmi2FreeInstance = (void (*)(fmi2Component))qfmu_lib_symbol(h, "fmi2FreeInstance");
-    R.finalizePythonInterpreter = (void (*)(void))qfmu_lib_symbol(h, "finalizePythonInterpreter");
-    qfmu_finalize_at_exit(R.finalizePythonInterpreter); /* before its static destructor (qfmu_platform.c) */
-    fmi2Instantiate_t inst = (fmi2Instantiate_t)qfmu_lib_symbol(h, "fmi2Instantiate");
-    if (!inst || !R.fmi2FreeInstance) {
-        fail("%s %s does not export fmi2Instantiate/fmi2FreeInstance", QFMU_REAL_WHAT, QFMU_REAL_BINARY);
+    *(void**)(&R.fmi2FreeInstance) = qfmu_lib_symbol(h, "fmi2FreeInstance");
+    *(void**)(&R.fmi2Instantiate) = qfmu_lib_symbol(h, "fmi2Instantiate");
+    if (!R.fmi2Instantiate || !R.fmi2FreeInstance) {
+        snprintf(failure, sizeof failure, "FMPy's container runtime %s does not export fmi2Instantiate/"
+                 "fmi2FreeInstance", QFMU_CONTAINER_RUNTIME);
+        state = -1;
         return;
     }
-#ifndef QFMU_CONTAINER
-    qfmu_slave_bind(); /* the direct calls (pyslave.h); without them every call is forwarded */
-#endif
-    __atomic_store_n(&R.fmi2Instantiate, inst, __ATOMIC_RELEASE);
     state = 1;
 }
 
-/* ---- the loader's record of an instance --------------------------------------------------- */
-/* What the direct calls need to answer as PythonFMU would: its logger's settings (loggingOn,
- * the categories of fmi2SetDebugLogging) and its record of the last step (lastSuccessfulTime,
- * wantsToTerminate, read by fmi2GetRealStatus and fmi2GetBooleanStatus). */
-typedef struct {
-    qfmu_slave* slave; /* the direct calls, or NULL: every call is forwarded */
-    fmi2CallbackFunctions f;
-    char* name;
-    int logging;
-    char** categories;
-    size_t n_categories;
-    int stepped; /* a step was served directly: the two status values are ours from then on */
-    double last_time;
-    int terminated;
-} qfmu_instance;
-
-static void free_categories(qfmu_instance* in)
+EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                                     fmi2String fmuResourceLocation, const fmi2CallbackFunctions* functions,
+                                     fmi2Boolean visible, fmi2Boolean loggingOn)
 {
-    for (size_t i = 0; i < in->n_categories; ++i) free(in->categories[i]);
-    free(in->categories);
-    in->categories = NULL;
-    in->n_categories = 0;
-}
-
-static void free_instance(qfmu_instance* in)
-{
-    if (!in) return;
-    qfmu_slave_free(in->slave);
-    free_categories(in);
-    free(in->name);
-    free(in);
-}
-
-#ifndef QFMU_CONTAINER
-/* PythonFMU's logger: only when logging is on, and then only the categories asked for. */
-static void instance_log(void* context, int status, const char* category, const char* message, int debug)
-{
-    (void)debug; /* PythonFMU 0.7.0's messages have no debug flag */
-    qfmu_instance* in = (qfmu_instance*)context;
-    if (!in->logging) return;
-    if (in->n_categories) {
-        size_t i = 0;
-        while (i < in->n_categories && strcmp(in->categories[i], category ? category : "") != 0) ++i;
-        if (i == in->n_categories) return;
-    }
-    log_to_host(&in->f, in->name, (fmi2Status)status, category, message);
-}
-
-static const qfmu_slave_names NAMES = {"set_real", "get_real", "do_step", "[setReal] PyObject_CallMethod",
-                                       "[getReal] PyObject_CallMethod", "[doStep] PyObject_CallMethod", 0};
-#endif
-
-static qfmu_instance* new_instance(fmi2String name, const fmi2CallbackFunctions* functions, fmi2Boolean loggingOn)
-{
-    qfmu_instance* in = (qfmu_instance*)calloc(1, sizeof *in);
-    size_t len = strlen(name ? name : "") + 1;
-    if (in) in->name = (char*)malloc(len);
-    if (!in || !in->name) {
-        free(in);
+    qfmu_lock();
+    if (state == 0) load();
+    int ok = state == 1;
+    qfmu_unlock();
+    if (!ok) {
+        log_to_host(functions, instanceName, fmi2Error, "logStatusError", failure);
         return NULL;
     }
-    memcpy(in->name, name ? name : "", len);
-    if (functions) in->f = *functions;
-    in->logging = loggingOn != 0;
-    in->last_time = NAN; /* PythonFMU's start */
-#ifndef QFMU_CONTAINER
-    in->slave = qfmu_slave_take(&NAMES, instance_log, in);
-#endif
-    return in;
+    fmi2Component c = R.fmi2Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions, visible,
+                                        loggingOn);
+    if (c && !qfmu_reg_add(c, NULL)) {
+        R.fmi2FreeInstance(c);
+        return NULL;
+    }
+    return c;
 }
 
-/* ---- the exported FMI functions ---------------------------------------------------------- */
+EXPORT void fmi2FreeInstance(fmi2Component c)
+{
+    if (qfmu_take_to_free(c)) R.fmi2FreeInstance(c);
+}
+
+#define QFMU_FORWARD(name, params, args) \
+    EXPORT fmi2Status name params { if (!qfmu_take(c)) return fmi2Error; fmi2Status r_ = R.name args; \
+                                    qfmu_give(c); return r_; }
+QFMU_FORWARDED(QFMU_FORWARD)
+#undef QFMU_FORWARD
+
+EXPORT const char* fmi2GetTypesPlatform(void) { return "default"; }
+EXPORT const char* fmi2GetVersion(void) { return "2.0"; }
+
+#else
+/* ==== the component FMUs: every call served over the Python slave ========================== */
+#ifdef QFMU_ERROR_STATUSES
+static fmi2Status qfmu_status(int s) { return (s == fmi2Fatal || s == fmi2Discard) ? fmi2Error : (fmi2Status)s; }
+#else
+static fmi2Status qfmu_status(int s) { return (fmi2Status)s; }
+#endif
+static void load(void)
+{
+    if (!qfmu_python_start(failure, sizeof failure) ||
+        !qfmu_slave_bind(failure, sizeof failure)) {
+        state = -1;
+        return;
+    }
+    state = 1;
+}
+
+/* PythonFMU's logger (Fmi2Logger): only with logging on, only the categories asked for (all
+ * when none were); an empty category is passed as NULL. */
+static void library_log(qfmu_record* rec, int status, const char* category, const char* message)
+{
+    if (!rec->logging || !qfmu_category_passes(rec, category)) return;
+    log_to_host(HOST(rec), rec->name, qfmu_status(status), category && category[0] ? category : NULL, message);
+}
+
+static void slave_log(void* context, int status, const char* category, const char* message, int debug)
+{
+    (void)debug; /* PythonFMU 0.7.0's messages have no debug flag */
+    library_log((qfmu_record*)context, status, category, message);
+}
+
+#ifdef QFMU_ERROR_STATUSES
+#define QFMU_EXCEPTION_STATUS fmi2Error
+#else
+#define QFMU_EXCEPTION_STATUS fmi2Fatal
+#endif
+
+/* PythonFMU 0.7.0's method names and message tags (PySlaveInstance.cpp). */
+static const qfmu_slave_names NAMES = {
+    "Fmi2Slave",
+    {"get_real", "get_integer", NULL, NULL, "get_boolean", "get_string"},
+    {"set_real", "set_integer", NULL, NULL, "set_boolean", "set_string"},
+    {"[getReal] PyObject_CallMethod", "[getInteger] PyObject_CallMethod", NULL, NULL,
+     "[getBoolean] PyObject_CallMethod", "[getString] PyObject_CallMethod"},
+    {"[setReal] PyObject_CallMethod", "[setInteger] PyObject_CallMethod", NULL, NULL,
+     "[setBoolean] PyObject_CallMethod", "[setString] PyObject_CallMethod"},
+    0, QFMU_EXCEPTION_STATUS};
+
 EXPORT const char* fmi2GetTypesPlatform(void) { return "default"; }
 EXPORT const char* fmi2GetVersion(void) { return "2.0"; }
 
@@ -292,32 +271,62 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
         log_to_host(functions, instanceName, fmi2Error, "logStatusError", failure);
         return NULL;
     }
-#ifndef QFMU_CONTAINER /* the container variant starts no Python itself */
     if (loggingOn) {
         log_to_host(functions, instanceName, fmi2OK, "logAll", qfmu_python_info());
         char searched[sizeof failure];
         snprintf(searched, sizeof searched, "Python search: %s", qfmu_python_trace());
         log_to_host(functions, instanceName, fmi2OK, "logAll", searched);
     }
-#endif
-    char why[512];
-    if (!qfmu_instantiate_ok(fmuType, fmuGUID, why, sizeof why)) {
+    char why[512], resources[QFMU_PATH_MAX];
+    int token = qfmu_token_ok("fmi2Instantiate", "guid", "fmuGUID", fmuGUID, why, sizeof why);
+    if (fmuType != fmi2CoSimulation && (fmuType != fmi2ModelExchange || qfmu_cosim_only)) {
+        snprintf(why, sizeof why, "fmi2Instantiate refused: %s requested, but this FMU offers co-simulation only "
+                 "(fmi2CoSimulation)", fmuType == fmi2ModelExchange ? "Model Exchange" : "an unknown FMU type");
+        token = 0;
+    } else if (token && !instanceName) {
+        snprintf(why, sizeof why, "fmi2Instantiate refused: instanceName is NULL");
+        token = 0;
+    } else if (token && !fmuResourceLocation) {
+        snprintf(why, sizeof why, "fmi2Instantiate refused: fmuResourceLocation is NULL");
+        token = 0;
+    } else if (token && !qfmu_resources(fmuResourceLocation, 1, resources, sizeof resources)) {
+        snprintf(why, sizeof why, "fmi2Instantiate refused: neither fmuResourceLocation %.300s nor this FMU's own "
+                 "resources folder holds slavemodule.txt", fmuResourceLocation);
+        token = 0;
+    }
+    if (!token) {
         log_to_host(functions, instanceName, fmi2Error, "logStatusError", why);
         return NULL;
     }
-    fmi2Component c = R.fmi2Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions, visible, loggingOn);
-    if (c && !qfmu_reg_add(c, NULL)) { R.fmi2FreeInstance(c); return NULL; }
-    if (c) qfmu_reg_set_data(c, new_instance(instanceName, functions, loggingOn)); /* NULL: all forwarded */
-    return c;
+    qfmu_record* rec = (qfmu_record*)calloc(1, sizeof *rec);
+    size_t len = strlen(instanceName) + 1;
+    if (rec) rec->name = (char*)malloc(len);
+    if (rec) rec->host = calloc(1, sizeof(fmi2CallbackFunctions));
+    if (!rec || !rec->name || !rec->host) {
+        if (rec) qfmu_record_free(rec);
+        log_to_host(functions, instanceName, fmi2Error, "logStatusError", "fmi2Instantiate: out of memory");
+        return NULL;
+    }
+    memcpy(rec->name, instanceName, len);
+    if (functions) *(fmi2CallbackFunctions*)rec->host = *functions;
+    rec->logging = loggingOn != 0;
+    rec->last_time = NAN; /* PythonFMU's start */
+    rec->slave = qfmu_slave_new(&NAMES, resources, instanceName, visible != 0, slave_log, rec);
+    if (!rec->slave || !qfmu_reg_add(rec, NULL)) {
+        if (rec->slave) log_to_host(functions, instanceName, fmi2Error, "logStatusError", "fmi2Instantiate: out of memory");
+        qfmu_record_free(rec);
+        return NULL;
+    }
+    return rec;
 }
 
 EXPORT void fmi2FreeInstance(fmi2Component c)
 {
-    void* in;
-    if (!qfmu_reg_get(c, &in)) return; /* unknown, or freed already: nothing to do */
-    qfmu_reg_remove(c, NULL);
-    free_instance((qfmu_instance*)in);
-    if (c && R.fmi2FreeInstance) R.fmi2FreeInstance(c);
+    qfmu_record* rec = (qfmu_record*)qfmu_take_to_free(c);
+    if (!rec) return; /* unknown, freed already, or being freed by another thread: nothing to do */
+    for (void* s; (s = qfmu_pop_state(rec)) != NULL;) qfmu_slave_state_free(s);
+    qfmu_record_free(rec);
+    if (qfmu_none_live()) qfmu_slave_thread_done();
 }
 
 /* For a container in front of this FMU (qfmu_probe_inner): can it start?  1, or 0 with the
@@ -332,129 +341,250 @@ EXPORT int qfmuProbe(char* err, size_t n)
     return ok;
 }
 
-EXPORT void finalizePythonInterpreter(void)
+/* 1 for a live instance: its calls are served by the loader (quadfmu's master then calls the
+ * set/get/step functions without releasing Python's GIL).  Kept for hosts that ask. */
+EXPORT int qfmuDirectCalls(fmi2Component c)
 {
-    if (R.finalizePythonInterpreter) R.finalizePythonInterpreter();
+    if (!qfmu_take(c)) return 0;
+    qfmu_give(c);
+    return 1;
 }
 
-/* With QFMU_ERROR_STATUSES (quadfmu's build sets it), the statuses PythonFMU 0.7.0 gives a slave
- * no way to choose are mapped to the one FMI 2.0 names for them.  PythonFMU answers fmi2Fatal
- * for any Python exception and fmi2Discard when do_step returns False.  quadfmu's slaves
- * (quadfmu/models/slave.py) raise only for errors an instance recovers from -- a call in the
- * wrong state, refused with nothing changed, or an out-of-domain value, which puts the slave
- * in its error state until fmi2Reset -- and return False only to refuse a step, with nothing
- * changed.  Both are fmi2Error in the standard (section 2.1.3); fmi2Fatal would tell the host
- * that every instance of the FMU is lost.  Without the macro the statuses pass unchanged, as a
- * generic PythonFMU slave may mean fmi2Discard. */
-#ifdef QFMU_ERROR_STATUSES
-static fmi2Status qfmu_status(fmi2Status s) { return (s == fmi2Fatal || s == fmi2Discard) ? fmi2Error : s; }
-#else
-static fmi2Status qfmu_status(fmi2Status s) { return s; }
-#endif
-
-#define QFMU_FORWARD(ret, name, params, args, err) \
-    EXPORT ret name params { ret g_ = qfmu_guard_##name args; if (g_ != QFMU_GO_ON) return qfmu_status(g_); \
-                             return R.name ? qfmu_status(R.name args) : (err); }
-QFMU_PLAIN(QFMU_FORWARD)
-#undef QFMU_FORWARD
-
-/* ---- the calls served directly when the slave is ours (pyslave.h) ------------------------- */
-#define QFMU_RECORD(c, in) qfmu_instance* in; do { void* d_; if (!qfmu_reg_get((c), &d_)) return fmi2Error; \
-                                                      in = (qfmu_instance*)d_; } while (0)
-
-EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[])
-{
-    QFMU_RECORD(c, in);
-    if (!QFMU_ARRAY(vr, n) || !QFMU_ARRAY(v, n)) return fmi2Error;
-    if (in && in->slave) return qfmu_status((fmi2Status)qfmu_slave_set_real(in->slave, vr, n, v, n));
-    return R.fmi2SetReal ? qfmu_status(R.fmi2SetReal(c, vr, n, v)) : fmi2Error;
-}
-
-EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[])
-{
-    QFMU_RECORD(c, in);
-    if (!QFMU_ARRAY(vr, n) || !QFMU_ARRAY(v, n)) return fmi2Error;
-    if (in && in->slave) return qfmu_status((fmi2Status)qfmu_slave_get_real(in->slave, vr, n, v, n));
-    return R.fmi2GetReal ? qfmu_status(R.fmi2GetReal(c, vr, n, v)) : fmi2Error;
-}
-
-EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noPrior)
-{
-    QFMU_RECORD(c, in);
-    if (in && in->slave) {
-        int terminate = 0; /* PythonFMU 0.7.0: not asked */
-        int r = qfmu_slave_do_step(in->slave, t, h, &terminate);
-        in->stepped = 1;
-        if (r == fmi2OK) {
-            in->last_time = t + h;
-        } else if (r == fmi2Discard) { /* PythonFMU: the step refused, the slave wants to end */
-            in->last_time = t;
-            in->terminated = 1;
-        }
-        return qfmu_status((fmi2Status)r);
-    }
-    return R.fmi2DoStep ? qfmu_status(R.fmi2DoStep(c, t, h, noPrior)) : fmi2Error;
-}
-
-/* PythonFMU's reset makes a new Python slave: the direct calls follow it. */
-EXPORT fmi2Status fmi2Reset(fmi2Component c)
-{
-    QFMU_RECORD(c, in);
-    if (!R.fmi2Reset) return fmi2Error;
-    fmi2Status r = R.fmi2Reset(c);
-    if (in && in->slave && !qfmu_slave_retake(in->slave)) in->slave = NULL;
-    return qfmu_status(r);
-}
+/* ---- the calls: each takes the instance for its length -------------------------------------- */
+#define TAKE(c, rec) qfmu_record* rec = (qfmu_record*)qfmu_take(c); if (!rec) return fmi2Error
+#define DONE(rec, r) do { fmi2Status r_ = qfmu_status(r); qfmu_give(rec); return r_; } while (0)
+#define NEED(rec, cond) do { if (!(cond)) DONE(rec, fmi2Error); } while (0)
 
 EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[])
 {
-    fmi2Status g = qfmu_guard_fmi2SetDebugLogging(c, on, n, cat);
-    if (g != QFMU_GO_ON) return qfmu_status(g);
-    QFMU_RECORD(c, in);
-    if (!R.fmi2SetDebugLogging) return fmi2Error;
-    fmi2Status r = R.fmi2SetDebugLogging(c, on, n, cat);
-    if (in && r == fmi2OK) { /* PythonFMU's logger takes both, whatever they are */
-        free_categories(in);
-        in->logging = on != 0;
-        in->categories = n ? (char**)calloc(n, sizeof *in->categories) : NULL;
-        for (size_t i = 0; in->categories && i < n; ++i) {
-            size_t len = strlen(cat[i]) + 1;
-            in->categories[i] = (char*)malloc(len);
-            if (!in->categories[i]) break;
-            memcpy(in->categories[i], cat[i], len);
-            in->n_categories = i + 1;
-        }
+    TAKE(c, rec);
+    NEED(rec, QFMU_ARRAY(cat, n));
+    for (size_t i = 0; i < n; ++i) NEED(rec, cat[i]);
+    if (!qfmu_set_categories(rec, on, n, cat)) {
+        log_to_host(HOST(rec), rec->name, fmi2Error, "logStatusError", "fmi2SetDebugLogging: out of memory; the "
+                    "logger's settings are unchanged");
+        DONE(rec, fmi2Error);
     }
-    return qfmu_status(r);
+    DONE(rec, fmi2OK);
+}
+
+EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean td, fmi2Real tol, fmi2Real t0, fmi2Boolean sd,
+                                      fmi2Real t1)
+{
+    TAKE(c, rec);
+    DONE(rec, qfmu_slave_setup(rec->slave, t0, sd, t1, td, tol));
+}
+
+EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c)
+{
+    TAKE(c, rec);
+    DONE(rec, qfmu_slave_call(rec->slave, "enter_initialization_mode", "[enterInitializationMode] PyObject_CallMethod"));
+}
+
+EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c)
+{
+    TAKE(c, rec);
+    DONE(rec, qfmu_slave_call(rec->slave, "exit_initialization_mode", "[exitInitializationMode] PyObject_CallMethod"));
+}
+
+EXPORT fmi2Status fmi2Terminate(fmi2Component c)
+{
+    TAKE(c, rec);
+    DONE(rec, qfmu_slave_call(rec->slave, "terminate", "[terminate] PyObject_CallMethod"));
+}
+
+/* PythonFMU's reset makes a new slave object of the same class; its record of the last step stays. */
+EXPORT fmi2Status fmi2Reset(fmi2Component c)
+{
+    TAKE(c, rec);
+    DONE(rec, qfmu_slave_reset(rec->slave));
+}
+
+#define QFMU_GET_SET(Kind, T, KIND, check)                                                                  \
+    EXPORT fmi2Status fmi2Get##Kind(fmi2Component c, const fmi2ValueReference vr[], size_t n, T v[])         \
+    {                                                                                                       \
+        TAKE(c, rec);                                                                                       \
+        NEED(rec, QFMU_ARRAY(vr, n) && QFMU_ARRAY(v, n));                                                   \
+        DONE(rec, qfmu_slave_get(rec->slave, KIND, vr, n, (void*)v, n));                                    \
+    }                                                                                                       \
+    EXPORT fmi2Status fmi2Set##Kind(fmi2Component c, const fmi2ValueReference vr[], size_t n, const T v[])   \
+    {                                                                                                       \
+        TAKE(c, rec);                                                                                       \
+        NEED(rec, QFMU_ARRAY(vr, n) && QFMU_ARRAY(v, n));                                                   \
+        for (size_t i = 0; check && i < n; ++i) NEED(rec, v[i]);                                            \
+        DONE(rec, qfmu_slave_set(rec->slave, KIND, vr, n, (const void*)v, n));                              \
+    }
+QFMU_GET_SET(Real, fmi2Real, QFMU_REAL, 0)
+QFMU_GET_SET(Integer, fmi2Integer, QFMU_INT32, 0)
+QFMU_GET_SET(Boolean, fmi2Boolean, QFMU_BOOL, 0)
+QFMU_GET_SET(String, fmi2String, QFMU_STRING, 1) /* no NULL among the strings set */
+#undef QFMU_GET_SET
+
+EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noPrior)
+{
+    (void)noPrior;
+    TAKE(c, rec);
+    int terminate = 0; /* PythonFMU 0.7.0: not asked */
+    int r = qfmu_slave_do_step(rec->slave, t, h, &terminate);
+    if (r == fmi2OK) {
+        rec->last_time = t + h;
+    } else if (r == fmi2Discard) { /* PythonFMU: the step refused, the slave wants to end */
+        rec->last_time = t;
+        rec->terminated = 1;
+    }
+    DONE(rec, r);
+}
+
+/* ---- FMU states: made here (registered to their instance), used and freed only by it ---------- */
+EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* s)
+{
+    TAKE(c, rec);
+    NEED(rec, s && (*s == NULL || qfmu_reg_has_state(*s, rec))); /* an existing state is replaced */
+    void* made = NULL;
+    int r = qfmu_slave_get_state(rec->slave, &made);
+    if (r == fmi2OK && !qfmu_reg_add(made, rec)) {
+        qfmu_slave_state_free(made);
+        r = fmi2Error;
+    }
+    if (r == fmi2OK) {
+        if (*s && qfmu_reg_remove_state(*s, rec)) qfmu_slave_state_free(*s);
+        *s = made;
+    }
+    DONE(rec, r);
+}
+
+EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s)
+{
+    TAKE(c, rec);
+    NEED(rec, qfmu_reg_has_state(s, rec));
+    DONE(rec, qfmu_slave_set_state(rec->slave, s));
+}
+
+EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate* s)
+{
+    TAKE(c, rec);
+    NEED(rec, s);
+    if (*s == NULL) DONE(rec, fmi2OK); /* nothing to free, as the standard says */
+    NEED(rec, qfmu_reg_remove_state(*s, rec));
+    qfmu_slave_state_free(*s);
+    *s = NULL;
+    DONE(rec, fmi2OK);
+}
+
+EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t* n)
+{
+    TAKE(c, rec);
+    NEED(rec, qfmu_reg_has_state(s, rec) && n);
+    DONE(rec, qfmu_slave_state_size(rec->slave, s, n));
+}
+
+EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n)
+{
+    TAKE(c, rec);
+    NEED(rec, qfmu_reg_has_state(s, rec) && QFMU_ARRAY(b, n));
+    DONE(rec, qfmu_slave_serialize(rec->slave, s, b, n));
+}
+
+EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate* s)
+{
+    TAKE(c, rec);
+    NEED(rec, QFMU_ARRAY(b, n) && s && (*s == NULL || qfmu_reg_has_state(*s, rec)));
+    void* made = NULL;
+    int r = qfmu_slave_deserialize(rec->slave, b, n, &made);
+    if (r == fmi2OK && !qfmu_reg_add(made, rec)) {
+        qfmu_slave_state_free(made);
+        r = fmi2Error;
+    }
+    if (r == fmi2OK) {
+        if (*s && qfmu_reg_remove_state(*s, rec)) qfmu_slave_state_free(*s);
+        *s = made;
+    }
+    DONE(rec, r);
+}
+
+/* ---- what PythonFMU does not implement: its messages and statuses (fmi2.cpp) ------------------ */
+static fmi2Status unsupported(qfmu_record* rec, fmi2Status s, const char* category, const char* message)
+{
+    library_log(rec, s, category, message);
+    DONE(rec, s);
+}
+
+EXPORT fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
+                                               const fmi2ValueReference k[], size_t nk, const fmi2Real dk[],
+                                               fmi2Real du[])
+{
+    (void)u; (void)nu; (void)k; (void)nk; (void)dk; (void)du;
+    TAKE(c, rec);
+    return unsupported(rec, fmi2Error, "cppfmu", "FMI function not supported: fmi2GetDirectionalDerivative");
+}
+
+EXPORT fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                              const fmi2Integer o[], const fmi2Real v[])
+{
+    (void)vr; (void)n; (void)o; (void)v;
+    TAKE(c, rec);
+    return unsupported(rec, fmi2Error, "cppfmu", "FMI function not supported: fmi2SetRealInputDerivatives");
+}
+
+EXPORT fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                               const fmi2Integer o[], fmi2Real v[])
+{
+    (void)vr; (void)n; (void)o; (void)v;
+    TAKE(c, rec);
+    return unsupported(rec, fmi2Error, "cppfmu", "FMI function not supported: fmiGetRealOutputDerivatives");
+}
+
+EXPORT fmi2Status fmi2CancelStep(fmi2Component c)
+{
+    TAKE(c, rec);
+    return unsupported(rec, fmi2Error, NULL, "FMI function not supported: fmi2CancelStep");
+}
+
+EXPORT fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status* v)
+{
+    (void)k; (void)v;
+    TAKE(c, rec);
+    return unsupported(rec, fmi2Error, NULL, "FMI function not supported: fmi2GetStatus");
 }
 
 EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real* v)
 {
-    QFMU_RECORD(c, in);
-    if (!v) return fmi2Error;
-    if (in && in->stepped && k == fmi2LastSuccessfulTime) {
-        *v = in->last_time;
-        return fmi2OK;
-    }
-    return R.fmi2GetRealStatus ? qfmu_status(R.fmi2GetRealStatus(c, k, v)) : fmi2Error;
+    TAKE(c, rec);
+    NEED(rec, v);
+    if (k != fmi2LastSuccessfulTime)
+        return unsupported(rec, fmi2Discard, NULL, "Invalid status inquiry for fmi2GetRealStatus");
+    *v = rec->last_time;
+    DONE(rec, fmi2OK);
+}
+
+EXPORT fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer* v)
+{
+    (void)k; (void)v;
+    TAKE(c, rec);
+    return unsupported(rec, fmi2Discard, NULL, "FMI function not supported: fmi2GetIntegerStatus");
 }
 
 EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean* v)
 {
-    QFMU_RECORD(c, in);
-    if (!v) return fmi2Error;
-    if (in && in->stepped && k == fmi2Terminated) {
-        *v = in->terminated;
-        return fmi2OK;
-    }
-    return R.fmi2GetBooleanStatus ? qfmu_status(R.fmi2GetBooleanStatus(c, k, v)) : fmi2Error;
+    TAKE(c, rec);
+    NEED(rec, v);
+    if (k != fmi2Terminated)
+        return unsupported(rec, fmi2Discard, NULL, "FMI function not supported: fmi2GetBooleanStatus");
+    *v = rec->terminated;
+    DONE(rec, fmi2OK);
 }
 
-/* 1 if the instance's set/get/step calls are served directly (pyslave.h), else 0: a host that
- * holds Python's GIL may then call them without releasing it (quadfmu's master does). */
-EXPORT int qfmuDirectCalls(fmi2Component c)
+EXPORT fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String* v)
 {
-    void* in;
-    return qfmu_reg_get(c, &in) && in && ((qfmu_instance*)in)->slave != NULL;
+    (void)k; (void)v;
+    TAKE(c, rec);
+    return unsupported(rec, fmi2Discard, NULL, "FMI function not supported: fmi2GetStringStatus");
 }
-#undef QFMU_RECORD
+#undef TAKE
+#undef DONE
+#undef NEED
+#endif
+
+/* PythonFMU's binary exported it and quadfmu's hosts used to call it: nothing to finalize now
+ * (Python started here lives until the process exits).  Kept so that old hosts still link. */
+EXPORT void finalizePythonInterpreter(void) {}

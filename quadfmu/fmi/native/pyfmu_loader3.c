@@ -1,49 +1,29 @@
 /*
- * pyfmu_loader3.c -- the FMI 3.0 front end of the native loader, for FMI 3.0 co-simulation FMUs
- * built with pythonfmu3 0.3.4 (Linux; win64 with mingw-w64).
+ * pyfmu_loader3.c -- the FMI 3.0 front end of quadfmu's native loader (Linux; win64 with
+ * qfmu_platform_win32.c): the FMI 3.0 types (the standard's headers fmi3PlatformTypes.h and
+ * fmi3FunctionTypes.h, BSD-2-Clause, Modelica Association, which pythonfmu3 ships:
+ * quadfmu/fmi/loader.py compiles with -I<pythonfmu3>/pythonfmu-export/src/fmi) and a thin
+ * table of every fmi3 export over the core the FMI 2.0 front end uses too (registry.h,
+ * description.h) and the Python slave (pyslave.h), for FMUs whose Python side is a pythonfmu3
+ * 0.3.4 slave.  No binary of pythonfmu3 is shipped or loaded.
  *
- * pythonfmu3's binary, like PythonFMU 0.7.0's, uses libpython's symbols without declaring
- * libpython, so it loads only into a process that already has Python.  This file is compiled,
- * together with the FMI-free pystart.c (finding and starting Python: the same search and the
- * same standalone support as the FMI 2.0 front end, pyfmu_loader.c) and qfmu_platform.c, into
- * binaries/x86_64-linux/<modelIdentifier>.so; pythonfmu3's binary is shipped unchanged beside it
- * as binaries/x86_64-linux/libpythonfmu3-export.so.  It exports every fmi3 function pythonfmu3's
- * binary exports (75) and its finalizePythonInterpreter, and links nothing but libc.
- * fmi3GetVersion answers by itself.  On the first fmi3InstantiateCoSimulation it has pystart.c find and start Python, opens
- * libpythonfmu3-export.so (RTLD_NOW|RTLD_LOCAL) from its own folder and forwards every call; the
- * instance pointer is pythonfmu3's own.  Whatever fails, the instantiation returns NULL after an
- * fmi3Error message to the host's logger that names what is missing; nothing aborts.
- *
- * Beyond forwarding, it mends three gaps of pythonfmu3 0.3.4's binary:
- *   - fmi3EnterInitializationMode drops startTime: the loader first hands it to the Python slave
- *     as fmi3SetFloat64 of the reserved value reference QFMU_START_TIME_VR, which quadfmu's
- *     adapter takes as the start time (quadfmu/models/adapter.py, START_TIME_VR: keep them equal);
- *   - fmi3DoStep never writes *eventHandlingNeeded, *earlyReturn (and *terminateSimulation only
- *     when Python says so): they are set to false before the call;
- *   - with QFMU_ERROR_STATUSES (quadfmu's build sets it), fmi3Fatal and fmi3Discard become
- *     fmi3Error, as in the FMI 2.0 front end: pythonfmu3 answers fmi3Fatal for any Python
- *     exception, and quadfmu's slaves raise only for errors the instance recovers from.
- * Model exchange and scheduled execution are not offered (the model descriptions declare
- * co-simulation only): their instantiation returns NULL with a message.  qfmuProbe (not FMI)
- * answers whether the FMU can start, with the message its instantiation would log, for a
- * container in front of it (as the FMI 2.0 front end's does).
+ * Served, with pythonfmu3's (its cppfmu layer's) statuses, messages and logger: instantiation
+ * (co-simulation; model exchange and scheduled execution are refused with a message),
+ * free, debug logging, initialization mode (startTime, stopTime and the tolerance handed to
+ * the slave's setup_experiment, which pythonfmu3 dropped), terminate, reset, the step, the
+ * Float64/Int32/Int64/UInt64/Boolean/String get and set, the six FMU state functions.
+ * Answered with fmi3Error and a message naming what is wrong: every other function (the value
+ * types this FMU has no variables of, naming the value reference; the clocks, intervals,
+ * shifts, partitions, dependencies, derivatives, configuration and event modes; the model
+ * exchange functions), a call after a free or on a made-up instance (without a message: no
+ * logger is known), NULL pointers, nValues other than nValueReferences, a foreign or freed FMU
+ * state, a wrong instantiation token, a call the loader's phases do not allow (EnterStepMode
+ * outside step mode, GetFMUState after fmi3Terminate).  With QFMU_ERROR_STATUSES fmi3Fatal and
+ * fmi3Discard become fmi3Error, and the message is logged with that status (see pyfmu_loader.c).
  *
  * With -DQFMU_CONTAINER the same file is the FMI 3.0 container's front end, in front of FMPy's
- * container runtime (shipped beside it as libfmpy-container.so): before the runtime is opened,
- * it checks every inner FMU (qfmu_probe_inner in pystart.c: its binaries/x86_64-linux/<model>.so
- * is there, loads, and its qfmuProbe says it can start); when one cannot,
- * fmi3InstantiateCoSimulation returns NULL after an fmi3Error carrying the inner FMU's message,
- * where the runtime would abort the host process.  Otherwise every call is forwarded unchanged.
- *
- * The FMI 3.0 types come from the standard's headers fmi3PlatformTypes.h and fmi3FunctionTypes.h
- * (BSD-2-Clause, Modelica Association), which pythonfmu3 ships: quadfmu/fmi/loader.py compiles
- * with -I<pythonfmu3>/pythonfmu-export/src/fmi.
- *
- * Windows (compile_loader3_win64 in quadfmu/fmi/loader.py): the same file, compiled with
- * mingw-w64 and qfmu_platform_win32.c into binaries/x86_64-windows/<modelIdentifier>.dll in
- * front of pythonfmu3's win64 DLL, shipped beside it as pythonfmu3-export.dll.  That DLL imports
- * python3.dll by name; qfmu_platform_win32.c loads the python3.dll of the Python it started
- * first, so the import binds to it (the same search as the FMI 2.0 win64 loader).
+ * container runtime: the inner FMUs are checked first (probe.c), then every call is forwarded,
+ * each checked against the registry.
  *
  * SPDX-License-Identifier: MIT
  */
@@ -55,136 +35,18 @@
 
 #include "fmi3PlatformTypes.h"
 #include "fmi3FunctionTypes.h"
+#include "binaries.h"
+#include "description.h"
+#include "probe.h"
 #include "pyslave.h"
 #include "pystart.h"
 #include "qfmu_platform.h"
-#include "registry.h" /* the live instances and their states: every call is checked first */
-
-#ifdef QFMU_CONTAINER
-/* The container variant: in front of FMPy's container runtime (its FMI 3.0 functions), which
- * aborts the host process when an inner FMU cannot start.  It checks every inner FMU first
- * (qfmu_probe_inner, FMI 3.0's platform folder) and needs no Python of its own; every call and
- * status passes unchanged (none of the mending below: the inner FMUs' loaders do that). */
-#ifdef _WIN32
-#define QFMU_REAL_BINARY3 "fmpy-container.dll"
-#define QFMU_PLATFORM3 "x86_64-windows", ".dll"
-#else
-#define QFMU_REAL_BINARY3 "libfmpy-container.so"
-#define QFMU_PLATFORM3 "x86_64-linux", ".so"
-#endif
-#define QFMU_REAL_WHAT3 "FMPy's container runtime"
-#else
-#ifdef _WIN32
-/* pythonfmu3's win64 DLL calls itself pythonfmu-export.dll, as PythonFMU's does: the FMU ships
- * it under this name so that the two are told apart in a process that runs FMUs of both */
-#define QFMU_REAL_BINARY3 "pythonfmu3-export.dll"
-#else
-#define QFMU_REAL_BINARY3 "libpythonfmu3-export.so"
-#endif
-#define QFMU_REAL_WHAT3 "pythonfmu3's binary"
-#endif
-#define QFMU_START_TIME_VR 0x7FFFFFF0u /* below 2^31: pythonfmu3 passes value references to Python as C ints */
+#include "registry.h"
 
 #define EXPORT QFMU_EXPORT
 
-/* ---- the forwarded functions: X(return type, name, parameters, arguments, value if not loaded) */
-#define QFMU_PLAIN3(X) \
-    X(fmi3Status, fmi3ExitInitializationMode, (fmi3Instance instance), (instance), fmi3Error) \
-    X(fmi3Status, fmi3EnterEventMode, (fmi3Instance instance), (instance), fmi3Error) \
-    X(fmi3Status, fmi3Terminate, (fmi3Instance instance), (instance), fmi3Error) \
-    X(fmi3Status, fmi3GetFloat32, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Float32 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
-    X(fmi3Status, fmi3GetInt8, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Int8 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
-    X(fmi3Status, fmi3GetUInt8, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3UInt8 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
-    X(fmi3Status, fmi3GetInt16, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Int16 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
-    X(fmi3Status, fmi3GetUInt16, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3UInt16 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
-    X(fmi3Status, fmi3GetInt32, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Int32 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
-    X(fmi3Status, fmi3GetUInt32, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3UInt32 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
-    X(fmi3Status, fmi3GetInt64, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Int64 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
-    X(fmi3Status, fmi3GetUInt64, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3UInt64 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
-    X(fmi3Status, fmi3GetBoolean, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Boolean values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
-    X(fmi3Status, fmi3GetString, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3String values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
-    X(fmi3Status, fmi3GetBinary, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, size_t valueSizes[], fmi3Binary values[], size_t nValues), (instance, valueReferences, nValueReferences, valueSizes, values, nValues), fmi3Error) \
-    X(fmi3Status, fmi3GetClock, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Clock values[]), (instance, valueReferences, nValueReferences, values), fmi3Error) \
-    X(fmi3Status, fmi3SetFloat32, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Float32 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
-    X(fmi3Status, fmi3SetInt8, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Int8 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
-    X(fmi3Status, fmi3SetUInt8, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3UInt8 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
-    X(fmi3Status, fmi3SetInt16, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Int16 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
-    X(fmi3Status, fmi3SetUInt16, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3UInt16 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
-    X(fmi3Status, fmi3SetInt32, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Int32 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
-    X(fmi3Status, fmi3SetUInt32, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3UInt32 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
-    X(fmi3Status, fmi3SetInt64, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Int64 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
-    X(fmi3Status, fmi3SetUInt64, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3UInt64 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
-    X(fmi3Status, fmi3SetBoolean, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Boolean values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
-    X(fmi3Status, fmi3SetString, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3String values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
-    X(fmi3Status, fmi3SetBinary, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const size_t valueSizes[], const fmi3Binary values[], size_t nValues), (instance, valueReferences, nValueReferences, valueSizes, values, nValues), fmi3Error) \
-    X(fmi3Status, fmi3SetClock, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Clock values[]), (instance, valueReferences, nValueReferences, values), fmi3Error) \
-    X(fmi3Status, fmi3GetNumberOfVariableDependencies, (fmi3Instance instance, fmi3ValueReference valueReference, size_t* nDependencies), (instance, valueReference, nDependencies), fmi3Error) \
-    X(fmi3Status, fmi3GetVariableDependencies, (fmi3Instance instance, fmi3ValueReference dependent, size_t elementIndicesOfDependent[], fmi3ValueReference independents[], size_t elementIndicesOfIndependents[], fmi3DependencyKind dependencyKinds[], size_t nDependencies), (instance, dependent, elementIndicesOfDependent, independents, elementIndicesOfIndependents, dependencyKinds, nDependencies), fmi3Error) \
-    X(fmi3Status, fmi3GetDirectionalDerivative, (fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns, const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity), (instance, unknowns, nUnknowns, knowns, nKnowns, seed, nSeed, sensitivity, nSensitivity), fmi3Error) \
-    X(fmi3Status, fmi3GetAdjointDerivative, (fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns, const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity), (instance, unknowns, nUnknowns, knowns, nKnowns, seed, nSeed, sensitivity, nSensitivity), fmi3Error) \
-    X(fmi3Status, fmi3EnterConfigurationMode, (fmi3Instance instance), (instance), fmi3Error) \
-    X(fmi3Status, fmi3ExitConfigurationMode, (fmi3Instance instance), (instance), fmi3Error) \
-    X(fmi3Status, fmi3GetIntervalDecimal, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Float64 intervals[], fmi3IntervalQualifier qualifiers[]), (instance, valueReferences, nValueReferences, intervals, qualifiers), fmi3Error) \
-    X(fmi3Status, fmi3GetIntervalFraction, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3UInt64 counters[], fmi3UInt64 resolutions[], fmi3IntervalQualifier qualifiers[]), (instance, valueReferences, nValueReferences, counters, resolutions, qualifiers), fmi3Error) \
-    X(fmi3Status, fmi3GetShiftDecimal, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Float64 shifts[]), (instance, valueReferences, nValueReferences, shifts), fmi3Error) \
-    X(fmi3Status, fmi3GetShiftFraction, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3UInt64 counters[], fmi3UInt64 resolutions[]), (instance, valueReferences, nValueReferences, counters, resolutions), fmi3Error) \
-    X(fmi3Status, fmi3SetIntervalDecimal, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Float64 intervals[]), (instance, valueReferences, nValueReferences, intervals), fmi3Error) \
-    X(fmi3Status, fmi3SetIntervalFraction, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]), (instance, valueReferences, nValueReferences, counters, resolutions), fmi3Error) \
-    X(fmi3Status, fmi3SetShiftDecimal, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Float64 shifts[]), (instance, valueReferences, nValueReferences, shifts), fmi3Error) \
-    X(fmi3Status, fmi3SetShiftFraction, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]), (instance, valueReferences, nValueReferences, counters, resolutions), fmi3Error) \
-    X(fmi3Status, fmi3EvaluateDiscreteStates, (fmi3Instance instance), (instance), fmi3Error) \
-    X(fmi3Status, fmi3UpdateDiscreteStates, (fmi3Instance instance, fmi3Boolean* discreteStatesNeedUpdate, fmi3Boolean* terminateSimulation, fmi3Boolean* nominalsOfContinuousStatesChanged, fmi3Boolean* valuesOfContinuousStatesChanged, fmi3Boolean* nextEventTimeDefined, fmi3Float64* nextEventTime), (instance, discreteStatesNeedUpdate, terminateSimulation, nominalsOfContinuousStatesChanged, valuesOfContinuousStatesChanged, nextEventTimeDefined, nextEventTime), fmi3Error) \
-    X(fmi3Status, fmi3EnterContinuousTimeMode, (fmi3Instance instance), (instance), fmi3Error) \
-    X(fmi3Status, fmi3CompletedIntegratorStep, (fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean* enterEventMode, fmi3Boolean* terminateSimulation), (instance, noSetFMUStatePriorToCurrentPoint, enterEventMode, terminateSimulation), fmi3Error) \
-    X(fmi3Status, fmi3SetTime, (fmi3Instance instance, fmi3Float64 time), (instance, time), fmi3Error) \
-    X(fmi3Status, fmi3SetContinuousStates, (fmi3Instance instance, const fmi3Float64 continuousStates[], size_t nContinuousStates), (instance, continuousStates, nContinuousStates), fmi3Error) \
-    X(fmi3Status, fmi3GetContinuousStateDerivatives, (fmi3Instance instance, fmi3Float64 derivatives[], size_t nContinuousStates), (instance, derivatives, nContinuousStates), fmi3Error) \
-    X(fmi3Status, fmi3GetEventIndicators, (fmi3Instance instance, fmi3Float64 eventIndicators[], size_t nEventIndicators), (instance, eventIndicators, nEventIndicators), fmi3Error) \
-    X(fmi3Status, fmi3GetContinuousStates, (fmi3Instance instance, fmi3Float64 continuousStates[], size_t nContinuousStates), (instance, continuousStates, nContinuousStates), fmi3Error) \
-    X(fmi3Status, fmi3GetNominalsOfContinuousStates, (fmi3Instance instance, fmi3Float64 nominals[], size_t nContinuousStates), (instance, nominals, nContinuousStates), fmi3Error) \
-    X(fmi3Status, fmi3GetNumberOfEventIndicators, (fmi3Instance instance, size_t* nEventIndicators), (instance, nEventIndicators), fmi3Error) \
-    X(fmi3Status, fmi3GetNumberOfContinuousStates, (fmi3Instance instance, size_t* nContinuousStates), (instance, nContinuousStates), fmi3Error) \
-    X(fmi3Status, fmi3EnterStepMode, (fmi3Instance instance), (instance), fmi3Error) \
-    X(fmi3Status, fmi3GetOutputDerivatives, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Int32 orders[], fmi3Float64 values[], size_t nValues), (instance, valueReferences, nValueReferences, orders, values, nValues), fmi3Error) \
-    X(fmi3Status, fmi3ActivateModelPartition, (fmi3Instance instance, fmi3ValueReference clockReference, fmi3Float64 activationTime), (instance, clockReference, activationTime), fmi3Error)
-/* written out below: served directly (pyslave.h) when the slave is ours, or followed; the FMU
- * states, checked against the registry */
-#define QFMU_SERVED3(X) \
-    X(fmi3Status, fmi3GetFMUState, (fmi3Instance instance, fmi3FMUState* FMUState), (instance, FMUState), fmi3Error) \
-    X(fmi3Status, fmi3SetFMUState, (fmi3Instance instance, fmi3FMUState FMUState), (instance, FMUState), fmi3Error) \
-    X(fmi3Status, fmi3FreeFMUState, (fmi3Instance instance, fmi3FMUState* FMUState), (instance, FMUState), fmi3Error) \
-    X(fmi3Status, fmi3SerializedFMUStateSize, (fmi3Instance instance, fmi3FMUState FMUState, size_t* size), (instance, FMUState, size), fmi3Error) \
-    X(fmi3Status, fmi3SerializeFMUState, (fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size), (instance, FMUState, serializedState, size), fmi3Error) \
-    X(fmi3Status, fmi3DeserializeFMUState, (fmi3Instance instance, const fmi3Byte serializedState[], size_t size, fmi3FMUState* FMUState), (instance, serializedState, size, FMUState), fmi3Error) \
-    X(fmi3Status, fmi3SetDebugLogging, (fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories, const fmi3String categories[]), (instance, loggingOn, nCategories, categories), fmi3Error) \
-    X(fmi3Status, fmi3Reset, (fmi3Instance instance), (instance), fmi3Error) \
-    X(fmi3Status, fmi3GetFloat64, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Float64 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error) \
-    X(fmi3Status, fmi3SetFloat64, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Float64 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues), fmi3Error)
-#define QFMU_FUNCTIONS3(X) QFMU_PLAIN3(X) QFMU_SERVED3(X)
-
-static struct {
-#define QFMU_FIELD(ret, name, params, args, err) ret(*name) params;
-    QFMU_FUNCTIONS3(QFMU_FIELD)
-#undef QFMU_FIELD
-    fmi3InstantiateCoSimulationTYPE* fmi3InstantiateCoSimulation;
-    fmi3FreeInstanceTYPE* fmi3FreeInstance;
-    fmi3EnterInitializationModeTYPE* fmi3EnterInitializationMode;
-    fmi3DoStepTYPE* fmi3DoStep;
-    void (*finalizePythonInterpreter)(void);
-} R; /* pythonfmu3's functions, set once its binary is loaded */
-
-static int state = 0;          /* 0: not tried, 1: ready, -1: failed (message in failure) */
+static int state = 0; /* 0: not tried, 1: ready, -1: failed (message in failure) */
 static char failure[4096];
-
-static void fail(const char* fmt, ...) __attribute__((format(printf, 1, 2)));
-static void fail(const char* fmt, ...)
-{
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(failure, sizeof failure, fmt, ap);
-    va_end(ap);
-    state = -1;
-}
 
 /* FMI 3.0's logger takes the message as text, not as a format. */
 static void log_to_host(fmi3LogMessageCallback logger, fmi3InstanceEnvironment env, fmi3String instance,
@@ -196,200 +58,7 @@ static void log_to_host(fmi3LogMessageCallback logger, fmi3InstanceEnvironment e
         fprintf(stderr, "[%s] %s\n", instance ? instance : "", msg);
 }
 
-/* ---- loading pythonfmu3's binary (Python started first, by pystart.c), once --------------- */
-static void load(void)
-{
-#ifdef QFMU_CONTAINER
-    if (!qfmu_probe_inner(QFMU_PLATFORM3, failure, sizeof failure)) {
-        state = -1;
-        return;
-    }
-    void* h = qfmu_open_here(QFMU_REAL_BINARY3, QFMU_REAL_WHAT3, failure, sizeof failure);
-#else
-    void* h = qfmu_open_beside(QFMU_REAL_BINARY3, QFMU_REAL_WHAT3, failure, sizeof failure);
-#endif
-    if (!h) {
-        state = -1;
-        return;
-    }
-#define QFMU_BIND(ret, name, params, args, err) R.name = (ret(*) params)qfmu_lib_symbol(h, #name);
-    QFMU_FUNCTIONS3(QFMU_BIND)
-#undef QFMU_BIND
-    R.fmi3FreeInstance = (fmi3FreeInstanceTYPE*)qfmu_lib_symbol(h, "fmi3FreeInstance");
-    R.fmi3EnterInitializationMode = (fmi3EnterInitializationModeTYPE*)qfmu_lib_symbol(h, "fmi3EnterInitializationMode");
-    R.fmi3DoStep = (fmi3DoStepTYPE*)qfmu_lib_symbol(h, "fmi3DoStep");
-    R.finalizePythonInterpreter = (void (*)(void))qfmu_lib_symbol(h, "finalizePythonInterpreter");
-    qfmu_finalize_at_exit(R.finalizePythonInterpreter); /* before its static destructor (qfmu_platform.c) */
-    fmi3InstantiateCoSimulationTYPE* inst = (fmi3InstantiateCoSimulationTYPE*)qfmu_lib_symbol(h, "fmi3InstantiateCoSimulation");
-    if (!inst || !R.fmi3FreeInstance || !R.fmi3EnterInitializationMode || !R.fmi3DoStep || !R.fmi3SetFloat64) {
-        fail("%s %s does not export fmi3InstantiateCoSimulation, fmi3FreeInstance, "
-             "fmi3EnterInitializationMode, fmi3DoStep and fmi3SetFloat64", QFMU_REAL_WHAT3, QFMU_REAL_BINARY3);
-        return;
-    }
-#ifndef QFMU_CONTAINER
-    qfmu_slave_bind(); /* the direct calls (pyslave.h); without them every call is forwarded */
-#endif
-    __atomic_store_n(&R.fmi3InstantiateCoSimulation, inst, __ATOMIC_RELEASE);
-    state = 1;
-}
-
-/* ---- the loader's record of an instance, for the direct calls ----------------------------- */
-/* What they need to answer as pythonfmu3 (its cppfmu layer) would: the host's logger and
- * cppfmu's logger settings (debug logging: loggingOn, then fmi3SetDebugLogging; the categories
- * of fmi3SetDebugLogging).  Kept in a list under the registry lock (qfmu_platform.h). */
-typedef struct {
-    fmi3Instance instance;
-    qfmu_slave* slave; /* NULL: every call is forwarded */
-    fmi3LogMessageCallback log;
-    fmi3InstanceEnvironment env;
-    int debug_logging;
-    char** categories;
-    size_t n_categories;
-} qfmu_instance3;
-
-static qfmu_instance3** records = NULL;
-static size_t n_records = 0;
-#ifndef QFMU_CONTAINER
-static size_t cap_records = 0;
-#endif
-
-static qfmu_instance3* record_of(fmi3Instance instance)
-{
-    qfmu_instance3* found = NULL;
-    qfmu_registry_lock();
-    for (size_t i = 0; i < n_records && instance; ++i)
-        if (records[i]->instance == instance) {
-            found = records[i];
-            break;
-        }
-    qfmu_registry_unlock();
-    return found;
-}
-
-static void free_categories3(qfmu_instance3* in)
-{
-    for (size_t i = 0; i < in->n_categories; ++i) free(in->categories[i]);
-    free(in->categories);
-    in->categories = NULL;
-    in->n_categories = 0;
-}
-
-#ifndef QFMU_CONTAINER
-/* cppfmu's Logger: a debug message only with debug logging on; then only the categories asked
- * for (all when none were); the category "" where pythonfmu3 has none. */
-static void instance_log3(void* context, int status, const char* category, const char* message, int debug)
-{
-    qfmu_instance3* in = (qfmu_instance3*)context;
-    if (debug && !in->debug_logging) return;
-    const char* c = category ? category : "";
-    if (in->n_categories) {
-        size_t i = 0;
-        while (i < in->n_categories && strcmp(in->categories[i], c) != 0) ++i;
-        if (i == in->n_categories) return;
-    }
-    if (in->log) in->log(in->env, (fmi3Status)status, c, message);
-}
-
-static const qfmu_slave_names NAMES3 = {"set_float64", "get_float64", "do_step",
-                                        "[setFloat64] PyObject_CallMethod", "[getFloat64] PyObject_CallMethod",
-                                        "[doStep] PyObject_CallMethod", 1};
-
-static void add_record(fmi3Instance instance, fmi3Boolean loggingOn, fmi3InstanceEnvironment env,
-                       fmi3LogMessageCallback log)
-{
-    qfmu_instance3* in = (qfmu_instance3*)calloc(1, sizeof *in);
-    if (!in) return;
-    in->instance = instance;
-    in->log = log;
-    in->env = env;
-    in->debug_logging = loggingOn != 0;
-    in->slave = qfmu_slave_take(&NAMES3, instance_log3, in);
-    if (!in->slave) { /* nothing to serve: no record */
-        free(in);
-        return;
-    }
-    qfmu_registry_lock();
-    if (n_records == cap_records) {
-        size_t cap = cap_records ? 2 * cap_records : 16;
-        qfmu_instance3** grown = (qfmu_instance3**)realloc(records, cap * sizeof *grown);
-        if (grown) {
-            records = grown;
-            cap_records = cap;
-        }
-    }
-    int added = n_records < cap_records;
-    if (added) records[n_records++] = in;
-    qfmu_registry_unlock();
-    if (!added) {
-        qfmu_slave_free(in->slave);
-        free(in);
-    }
-}
-#endif
-
-static void remove_record(fmi3Instance instance)
-{
-    qfmu_instance3* in = NULL;
-    qfmu_registry_lock();
-    for (size_t i = 0; i < n_records && instance; ++i)
-        if (records[i]->instance == instance) {
-            in = records[i];
-            records[i] = records[--n_records];
-            break;
-        }
-    qfmu_registry_unlock();
-    if (in) {
-        qfmu_slave_free(in->slave);
-        free_categories3(in);
-        free(in);
-    }
-}
-
-#ifdef QFMU_ERROR_STATUSES
-static fmi3Status qfmu_status(fmi3Status s) { return (s == fmi3Fatal || s == fmi3Discard) ? fmi3Error : s; }
-#else
-static fmi3Status qfmu_status(fmi3Status s) { return s; }
-#endif
-
-/* ---- the exported FMI functions ---------------------------------------------------------- */
 EXPORT const char* fmi3GetVersion(void) { return "3.0"; }
-
-EXPORT fmi3Instance fmi3InstantiateCoSimulation(
-    fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath, fmi3Boolean visible,
-    fmi3Boolean loggingOn, fmi3Boolean eventModeUsed, fmi3Boolean earlyReturnAllowed,
-    const fmi3ValueReference requiredIntermediateVariables[], size_t nRequiredIntermediateVariables,
-    fmi3InstanceEnvironment instanceEnvironment, fmi3LogMessageCallback logMessage,
-    fmi3IntermediateUpdateCallback intermediateUpdate)
-{
-    qfmu_lock();
-    if (state == 0) load();
-    int ok = state == 1;
-    qfmu_unlock();
-    if (!ok) {
-        log_to_host(logMessage, instanceEnvironment, instanceName, fmi3Error, "logStatusError", failure);
-        return NULL;
-    }
-#ifndef QFMU_CONTAINER /* the container variant starts no Python itself */
-    if (loggingOn) { /* which Python, and the search that found it (as the FMI 2.0 front end logs them) */
-        log_to_host(logMessage, instanceEnvironment, instanceName, fmi3OK, "logAll", qfmu_python_info());
-        char searched[sizeof failure];
-        snprintf(searched, sizeof searched, "Python search: %s", qfmu_python_trace());
-        log_to_host(logMessage, instanceEnvironment, instanceName, fmi3OK, "logAll", searched);
-    }
-#endif
-    fmi3Instance c = R.fmi3InstantiateCoSimulation(instanceName, instantiationToken, resourcePath, visible,
-                                                   loggingOn, eventModeUsed, earlyReturnAllowed,
-                                                   requiredIntermediateVariables, nRequiredIntermediateVariables,
-                                                   instanceEnvironment, logMessage, intermediateUpdate);
-    if (c && !qfmu_reg_add(c, NULL)) {
-        R.fmi3FreeInstance(c);
-        return NULL;
-    }
-#ifndef QFMU_CONTAINER
-    if (c) add_record(c, loggingOn, instanceEnvironment, logMessage);
-#endif
-    return c;
-}
 
 EXPORT fmi3Instance fmi3InstantiateModelExchange(
     fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath, fmi3Boolean visible,
@@ -414,15 +83,293 @@ EXPORT fmi3Instance fmi3InstantiateScheduledExecution(
     return NULL;
 }
 
+#ifdef QFMU_CONTAINER
+/* ==== the container: every call forwarded to FMPy's container runtime ====================== */
+#define QFMU_FORWARDED3(X) \
+    X(fmi3ExitInitializationMode, (fmi3Instance instance), (instance)) \
+    X(fmi3EnterEventMode, (fmi3Instance instance), (instance)) \
+    X(fmi3Terminate, (fmi3Instance instance), (instance)) \
+    X(fmi3GetFloat32, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Float32 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues)) \
+    X(fmi3GetInt8, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Int8 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues)) \
+    X(fmi3GetUInt8, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3UInt8 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues)) \
+    X(fmi3GetInt16, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Int16 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues)) \
+    X(fmi3GetUInt16, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3UInt16 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues)) \
+    X(fmi3GetInt32, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Int32 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues)) \
+    X(fmi3GetUInt32, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3UInt32 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues)) \
+    X(fmi3GetInt64, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Int64 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues)) \
+    X(fmi3GetUInt64, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3UInt64 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues)) \
+    X(fmi3GetBoolean, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Boolean values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues)) \
+    X(fmi3GetString, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3String values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues)) \
+    X(fmi3GetBinary, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, size_t valueSizes[], fmi3Binary values[], size_t nValues), (instance, valueReferences, nValueReferences, valueSizes, values, nValues)) \
+    X(fmi3GetClock, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Clock values[]), (instance, valueReferences, nValueReferences, values)) \
+    X(fmi3SetFloat32, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Float32 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues)) \
+    X(fmi3SetInt8, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Int8 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues)) \
+    X(fmi3SetUInt8, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3UInt8 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues)) \
+    X(fmi3SetInt16, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Int16 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues)) \
+    X(fmi3SetUInt16, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3UInt16 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues)) \
+    X(fmi3SetInt32, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Int32 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues)) \
+    X(fmi3SetUInt32, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3UInt32 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues)) \
+    X(fmi3SetInt64, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Int64 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues)) \
+    X(fmi3SetUInt64, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3UInt64 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues)) \
+    X(fmi3SetBoolean, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Boolean values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues)) \
+    X(fmi3SetString, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3String values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues)) \
+    X(fmi3SetBinary, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const size_t valueSizes[], const fmi3Binary values[], size_t nValues), (instance, valueReferences, nValueReferences, valueSizes, values, nValues)) \
+    X(fmi3SetClock, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Clock values[]), (instance, valueReferences, nValueReferences, values)) \
+    X(fmi3GetNumberOfVariableDependencies, (fmi3Instance instance, fmi3ValueReference valueReference, size_t* nDependencies), (instance, valueReference, nDependencies)) \
+    X(fmi3GetVariableDependencies, (fmi3Instance instance, fmi3ValueReference dependent, size_t elementIndicesOfDependent[], fmi3ValueReference independents[], size_t elementIndicesOfIndependents[], fmi3DependencyKind dependencyKinds[], size_t nDependencies), (instance, dependent, elementIndicesOfDependent, independents, elementIndicesOfIndependents, dependencyKinds, nDependencies)) \
+    X(fmi3GetDirectionalDerivative, (fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns, const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity), (instance, unknowns, nUnknowns, knowns, nKnowns, seed, nSeed, sensitivity, nSensitivity)) \
+    X(fmi3GetAdjointDerivative, (fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns, const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity), (instance, unknowns, nUnknowns, knowns, nKnowns, seed, nSeed, sensitivity, nSensitivity)) \
+    X(fmi3EnterConfigurationMode, (fmi3Instance instance), (instance)) \
+    X(fmi3ExitConfigurationMode, (fmi3Instance instance), (instance)) \
+    X(fmi3GetIntervalDecimal, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Float64 intervals[], fmi3IntervalQualifier qualifiers[]), (instance, valueReferences, nValueReferences, intervals, qualifiers)) \
+    X(fmi3GetIntervalFraction, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3UInt64 counters[], fmi3UInt64 resolutions[], fmi3IntervalQualifier qualifiers[]), (instance, valueReferences, nValueReferences, counters, resolutions, qualifiers)) \
+    X(fmi3GetShiftDecimal, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Float64 shifts[]), (instance, valueReferences, nValueReferences, shifts)) \
+    X(fmi3GetShiftFraction, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3UInt64 counters[], fmi3UInt64 resolutions[]), (instance, valueReferences, nValueReferences, counters, resolutions)) \
+    X(fmi3SetIntervalDecimal, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Float64 intervals[]), (instance, valueReferences, nValueReferences, intervals)) \
+    X(fmi3SetIntervalFraction, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]), (instance, valueReferences, nValueReferences, counters, resolutions)) \
+    X(fmi3SetShiftDecimal, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Float64 shifts[]), (instance, valueReferences, nValueReferences, shifts)) \
+    X(fmi3SetShiftFraction, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]), (instance, valueReferences, nValueReferences, counters, resolutions)) \
+    X(fmi3EvaluateDiscreteStates, (fmi3Instance instance), (instance)) \
+    X(fmi3UpdateDiscreteStates, (fmi3Instance instance, fmi3Boolean* discreteStatesNeedUpdate, fmi3Boolean* terminateSimulation, fmi3Boolean* nominalsOfContinuousStatesChanged, fmi3Boolean* valuesOfContinuousStatesChanged, fmi3Boolean* nextEventTimeDefined, fmi3Float64* nextEventTime), (instance, discreteStatesNeedUpdate, terminateSimulation, nominalsOfContinuousStatesChanged, valuesOfContinuousStatesChanged, nextEventTimeDefined, nextEventTime)) \
+    X(fmi3EnterContinuousTimeMode, (fmi3Instance instance), (instance)) \
+    X(fmi3CompletedIntegratorStep, (fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean* enterEventMode, fmi3Boolean* terminateSimulation), (instance, noSetFMUStatePriorToCurrentPoint, enterEventMode, terminateSimulation)) \
+    X(fmi3SetTime, (fmi3Instance instance, fmi3Float64 time), (instance, time)) \
+    X(fmi3SetContinuousStates, (fmi3Instance instance, const fmi3Float64 continuousStates[], size_t nContinuousStates), (instance, continuousStates, nContinuousStates)) \
+    X(fmi3GetContinuousStateDerivatives, (fmi3Instance instance, fmi3Float64 derivatives[], size_t nContinuousStates), (instance, derivatives, nContinuousStates)) \
+    X(fmi3GetEventIndicators, (fmi3Instance instance, fmi3Float64 eventIndicators[], size_t nEventIndicators), (instance, eventIndicators, nEventIndicators)) \
+    X(fmi3GetContinuousStates, (fmi3Instance instance, fmi3Float64 continuousStates[], size_t nContinuousStates), (instance, continuousStates, nContinuousStates)) \
+    X(fmi3GetNominalsOfContinuousStates, (fmi3Instance instance, fmi3Float64 nominals[], size_t nContinuousStates), (instance, nominals, nContinuousStates)) \
+    X(fmi3GetNumberOfEventIndicators, (fmi3Instance instance, size_t* nEventIndicators), (instance, nEventIndicators)) \
+    X(fmi3GetNumberOfContinuousStates, (fmi3Instance instance, size_t* nContinuousStates), (instance, nContinuousStates)) \
+    X(fmi3EnterStepMode, (fmi3Instance instance), (instance)) \
+    X(fmi3GetOutputDerivatives, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Int32 orders[], fmi3Float64 values[], size_t nValues), (instance, valueReferences, nValueReferences, orders, values, nValues)) \
+    X(fmi3ActivateModelPartition, (fmi3Instance instance, fmi3ValueReference clockReference, fmi3Float64 activationTime), (instance, clockReference, activationTime)) \
+    X(fmi3GetFMUState, (fmi3Instance instance, fmi3FMUState* FMUState), (instance, FMUState)) \
+    X(fmi3SetFMUState, (fmi3Instance instance, fmi3FMUState FMUState), (instance, FMUState)) \
+    X(fmi3FreeFMUState, (fmi3Instance instance, fmi3FMUState* FMUState), (instance, FMUState)) \
+    X(fmi3SerializedFMUStateSize, (fmi3Instance instance, fmi3FMUState FMUState, size_t* size), (instance, FMUState, size)) \
+    X(fmi3SerializeFMUState, (fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size), (instance, FMUState, serializedState, size)) \
+    X(fmi3DeserializeFMUState, (fmi3Instance instance, const fmi3Byte serializedState[], size_t size, fmi3FMUState* FMUState), (instance, serializedState, size, FMUState)) \
+    X(fmi3SetDebugLogging, (fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories, const fmi3String categories[]), (instance, loggingOn, nCategories, categories)) \
+    X(fmi3Reset, (fmi3Instance instance), (instance)) \
+    X(fmi3GetFloat64, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Float64 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues)) \
+    X(fmi3SetFloat64, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Float64 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues)) \
+    X(fmi3EnterInitializationMode, (fmi3Instance instance, fmi3Boolean toleranceDefined, fmi3Float64 tolerance, fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime), (instance, toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime)) \
+    X(fmi3DoStep, (fmi3Instance instance, fmi3Float64 currentCommunicationPoint, fmi3Float64 communicationStepSize, fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean* eventHandlingNeeded, fmi3Boolean* terminateSimulation, fmi3Boolean* earlyReturn, fmi3Float64* lastSuccessfulTime), (instance, currentCommunicationPoint, communicationStepSize, noSetFMUStatePriorToCurrentPoint, eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime))
+
+static struct {
+#define QFMU_FIELD(name, params, args) fmi3Status(*name) params;
+    QFMU_FORWARDED3(QFMU_FIELD)
+#undef QFMU_FIELD
+    fmi3InstantiateCoSimulationTYPE* fmi3InstantiateCoSimulation;
+    fmi3FreeInstanceTYPE* fmi3FreeInstance;
+} R; /* the runtime's functions */
+
+static void load(void)
+{
+    if (!qfmu_probe_inner(QFMU_CONTAINER_PLATFORM3, failure, sizeof failure)) {
+        state = -1;
+        return;
+    }
+    void* h = qfmu_open_here(QFMU_CONTAINER_RUNTIME, "FMPy's container runtime", failure, sizeof failure);
+    if (!h) {
+        state = -1;
+        return;
+    }
+#define QFMU_BIND(name, params, args) *(void**)(&R.name) = qfmu_lib_symbol(h, #name);
+    QFMU_FORWARDED3(QFMU_BIND)
+#undef QFMU_BIND
+    *(void**)(&R.fmi3FreeInstance) = qfmu_lib_symbol(h, "fmi3FreeInstance");
+    *(void**)(&R.fmi3InstantiateCoSimulation) = qfmu_lib_symbol(h, "fmi3InstantiateCoSimulation");
+    if (!R.fmi3InstantiateCoSimulation || !R.fmi3FreeInstance) {
+        snprintf(failure, sizeof failure, "FMPy's container runtime %s does not export "
+                 "fmi3InstantiateCoSimulation/fmi3FreeInstance", QFMU_CONTAINER_RUNTIME);
+        state = -1;
+        return;
+    }
+    state = 1;
+}
+
+EXPORT fmi3Instance fmi3InstantiateCoSimulation(
+    fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath, fmi3Boolean visible,
+    fmi3Boolean loggingOn, fmi3Boolean eventModeUsed, fmi3Boolean earlyReturnAllowed,
+    const fmi3ValueReference requiredIntermediateVariables[], size_t nRequiredIntermediateVariables,
+    fmi3InstanceEnvironment instanceEnvironment, fmi3LogMessageCallback logMessage,
+    fmi3IntermediateUpdateCallback intermediateUpdate)
+{
+    qfmu_lock();
+    if (state == 0) load();
+    int ok = state == 1;
+    qfmu_unlock();
+    if (!ok) {
+        log_to_host(logMessage, instanceEnvironment, instanceName, fmi3Error, "logStatusError", failure);
+        return NULL;
+    }
+    fmi3Instance c = R.fmi3InstantiateCoSimulation(instanceName, instantiationToken, resourcePath, visible,
+                                                   loggingOn, eventModeUsed, earlyReturnAllowed,
+                                                   requiredIntermediateVariables, nRequiredIntermediateVariables,
+                                                   instanceEnvironment, logMessage, intermediateUpdate);
+    if (c && !qfmu_reg_add(c, NULL)) {
+        R.fmi3FreeInstance(c);
+        return NULL;
+    }
+    return c;
+}
+
 EXPORT void fmi3FreeInstance(fmi3Instance instance)
 {
-    if (!qfmu_reg_remove(instance, NULL)) return; /* unknown, or freed already: nothing to do */
-    remove_record(instance);
-    if (instance && R.fmi3FreeInstance) R.fmi3FreeInstance(instance);
+    if (qfmu_take_to_free(instance)) R.fmi3FreeInstance(instance);
+}
+
+#define QFMU_FORWARD(name, params, args) \
+    EXPORT fmi3Status name params { if (!R.name || !qfmu_take(instance)) return fmi3Error; \
+                                    fmi3Status r_ = R.name args; qfmu_give(instance); return r_; }
+QFMU_FORWARDED3(QFMU_FORWARD)
+#undef QFMU_FORWARD
+
+#else
+/* ==== the component FMUs: every call served over the Python slave ========================== */
+#ifdef QFMU_ERROR_STATUSES
+static fmi3Status qfmu_status(int s) { return (s == fmi3Fatal || s == fmi3Discard) ? fmi3Error : (fmi3Status)s; }
+#define QFMU_EXCEPTION_STATUS fmi3Error
+#else
+static fmi3Status qfmu_status(int s) { return (fmi3Status)s; }
+#define QFMU_EXCEPTION_STATUS fmi3Fatal
+#endif
+
+/* pythonfmu3 0.3.4 needs Python 3.9 (its Python side subscripts builtin types at import). */
+#define QFMU_FMI3_MIN_MINOR 9
+
+static void load(void)
+{
+    int major, minor;
+    if (!qfmu_python_start(failure, sizeof failure)) {
+        state = -1;
+        return;
+    }
+    qfmu_python_version(&major, &minor);
+    if (major != 3 || minor < QFMU_FMI3_MIN_MINOR) {
+        snprintf(failure, sizeof failure, "the Python in use is %d.%d (%s), but this FMI 3.0 FMU needs CPython "
+                 "3.%d or later: its Python side, pythonfmu3 0.3.4, does not import on 3.%d", major, minor,
+                 qfmu_python_info(), QFMU_FMI3_MIN_MINOR, minor);
+        state = -1;
+        return;
+    }
+    if (!qfmu_slave_bind(failure, sizeof failure)) state = -1;
+    else state = 1;
+}
+
+/* What the record keeps of the host (the front end's part of it). */
+typedef struct {
+    fmi3LogMessageCallback log;
+    fmi3InstanceEnvironment env;
+} host3;
+#define HOST3(rec) ((const host3*)(rec)->host)
+
+/* cppfmu's Logger: a debug message only with debug logging on; then only the categories asked
+ * for (all when none were); the category "" where pythonfmu3 has none. */
+static void library_log(qfmu_record* rec, int status, const char* category, const char* message, int debug)
+{
+    if (debug && !rec->logging) return;
+    const char* c = category ? category : "";
+    if (!qfmu_category_passes(rec, c)) return;
+    log_to_host(HOST3(rec)->log, HOST3(rec)->env, rec->name, qfmu_status(status), c, message);
+}
+
+static void slave_log(void* context, int status, const char* category, const char* message, int debug)
+{
+    library_log((qfmu_record*)context, status, category, message, debug);
+}
+
+/* pythonfmu3 0.3.4's method names and message tags (PySlaveInstance.cpp). */
+static const qfmu_slave_names NAMES3 = {
+    "Fmi3Slave",
+    {"get_float64", "get_int32", "get_int64", "get_uint64", "get_boolean", "get_string"},
+    {"set_float64", "set_int32", "set_int64", "set_uint64", "set_boolean", "set_string"},
+    {"[getFloat64] PyObject_CallMethod", "[getInt32] PyObject_CallMethod", "[getInt64] PyObject_CallMethod",
+     "[getUInt64] PyObject_CallMethod", "[getBoolean] PyObject_CallMethod", "[getString] PyObject_CallMethod"},
+    {"[setFloat64] PyObject_CallMethod", "[setInt32] PyObject_CallMethod", "[setInt64] PyObject_CallMethod",
+     "[setUInt64] PyObject_CallMethod", "[setBoolean] PyObject_CallMethod", "[setString] PyObject_CallMethod"},
+    1, QFMU_EXCEPTION_STATUS};
+
+EXPORT fmi3Instance fmi3InstantiateCoSimulation(
+    fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath, fmi3Boolean visible,
+    fmi3Boolean loggingOn, fmi3Boolean eventModeUsed, fmi3Boolean earlyReturnAllowed,
+    const fmi3ValueReference requiredIntermediateVariables[], size_t nRequiredIntermediateVariables,
+    fmi3InstanceEnvironment instanceEnvironment, fmi3LogMessageCallback logMessage,
+    fmi3IntermediateUpdateCallback intermediateUpdate)
+{
+    (void)earlyReturnAllowed; (void)requiredIntermediateVariables; (void)nRequiredIntermediateVariables;
+    (void)intermediateUpdate;
+    qfmu_lock();
+    if (state == 0) load();
+    int ok = state == 1;
+    qfmu_unlock();
+    if (!ok) {
+        log_to_host(logMessage, instanceEnvironment, instanceName, fmi3Error, "logStatusError", failure);
+        return NULL;
+    }
+    if (loggingOn) { /* which Python, and the search that found it (as the FMI 2.0 front end logs them) */
+        log_to_host(logMessage, instanceEnvironment, instanceName, fmi3OK, "logAll", qfmu_python_info());
+        char searched[sizeof failure];
+        snprintf(searched, sizeof searched, "Python search: %s", qfmu_python_trace());
+        log_to_host(logMessage, instanceEnvironment, instanceName, fmi3OK, "logAll", searched);
+    }
+    char why[512], resources[QFMU_PATH_MAX];
+    ok = qfmu_token_ok("fmi3InstantiateCoSimulation", "instantiationToken", "instantiationToken",
+                       instantiationToken, why, sizeof why);
+    if (ok && !instanceName) {
+        snprintf(why, sizeof why, "fmi3InstantiateCoSimulation refused: instanceName is NULL");
+        ok = 0;
+    } else if (ok && eventModeUsed) {
+        snprintf(why, sizeof why, "fmi3InstantiateCoSimulation refused: eventModeUsed is true, but this FMU has no "
+                 "event mode (hasEventMode is false in its model description)");
+        ok = 0;
+    } else if (ok && !qfmu_resources(resourcePath, 0, resources, sizeof resources)) {
+        snprintf(why, sizeof why, "fmi3InstantiateCoSimulation refused: neither resourcePath %.300s nor this FMU's "
+                 "own resources folder holds slavemodule.txt", resourcePath ? resourcePath : "(NULL)");
+        ok = 0;
+    }
+    if (!ok) {
+        log_to_host(logMessage, instanceEnvironment, instanceName, fmi3Error, "logStatusError", why);
+        return NULL;
+    }
+    qfmu_record* rec = (qfmu_record*)calloc(1, sizeof *rec);
+    size_t len = strlen(instanceName) + 1;
+    if (rec) rec->name = (char*)malloc(len);
+    if (rec) rec->host = calloc(1, sizeof(host3));
+    if (!rec || !rec->name || !rec->host) {
+        if (rec) qfmu_record_free(rec);
+        log_to_host(logMessage, instanceEnvironment, instanceName, fmi3Error, "logStatusError",
+                    "fmi3InstantiateCoSimulation: out of memory");
+        return NULL;
+    }
+    memcpy(rec->name, instanceName, len);
+    ((host3*)rec->host)->log = logMessage;
+    ((host3*)rec->host)->env = instanceEnvironment;
+    rec->logging = loggingOn != 0;
+    rec->slave = qfmu_slave_new(&NAMES3, resources, instanceName, visible != 0, slave_log, rec);
+    if (!rec->slave || !qfmu_reg_add(rec, NULL)) {
+        if (rec->slave)
+            log_to_host(logMessage, instanceEnvironment, instanceName, fmi3Error, "logStatusError",
+                        "fmi3InstantiateCoSimulation: out of memory");
+        qfmu_record_free(rec);
+        return NULL;
+    }
+    return rec;
+}
+
+EXPORT void fmi3FreeInstance(fmi3Instance instance)
+{
+    qfmu_record* rec = (qfmu_record*)qfmu_take_to_free(instance);
+    if (!rec) return; /* unknown, freed already, or being freed by another thread: nothing to do */
+    for (void* s; (s = qfmu_pop_state(rec)) != NULL;) qfmu_slave_state_free(s);
+    qfmu_record_free(rec);
+    if (qfmu_none_live()) qfmu_slave_thread_done();
 }
 
 /* For a container in front of this FMU (qfmu_probe_inner): can it start?  1, or 0 with the
- * message fmi3InstantiateCoSimulation would log (the FMI 2.0 front end's qfmuProbe). */
+ * message fmi3InstantiateCoSimulation would log. */
 EXPORT int qfmuProbe(char* err, size_t n)
 {
     qfmu_lock();
@@ -433,194 +380,322 @@ EXPORT int qfmuProbe(char* err, size_t n)
     return ok;
 }
 
-/* pythonfmu3's binary exports this as PythonFMU 0.7.0's does (quadfmu/fmi/instance.py calls it
- * before a process that loaded the FMU exits): forwarded. */
-EXPORT void finalizePythonInterpreter(void)
+EXPORT int qfmuDirectCalls(fmi3Instance instance)
 {
-    if (R.finalizePythonInterpreter) R.finalizePythonInterpreter();
+    if (!qfmu_take(instance)) return 0;
+    qfmu_give(instance);
+    return 1;
+}
+
+/* ---- the calls: each takes the instance for its length -------------------------------------- */
+#define TAKE(c, rec) qfmu_record* rec = (qfmu_record*)qfmu_take(c); if (!rec) return fmi3Error
+#define DONE(rec, r) do { fmi3Status r_ = qfmu_status(r); qfmu_give(rec); return r_; } while (0)
+
+/* A refusal: logged (fmi3Error, logStatusError, through cppfmu's filter), nothing changed. */
+static fmi3Status refuse(qfmu_record* rec, const char* call, const char* fmt, ...) __attribute__((format(printf, 3, 4)));
+static fmi3Status refuse(qfmu_record* rec, const char* call, const char* fmt, ...)
+{
+    char what[600], text[700];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(what, sizeof what, fmt, ap);
+    va_end(ap);
+    snprintf(text, sizeof text, "%s: %s refused: %s", rec->name, call, what);
+    library_log(rec, fmi3Error, "logStatusError", text, 0);
+    DONE(rec, fmi3Error);
+}
+#define NEED(rec, cond, ...) do { if (!(cond)) return refuse(rec, __func__, __VA_ARGS__); } while (0)
+#define NEED_ARRAYS(rec, vr, nvr, v, nv)                                                                   \
+    do {                                                                                                   \
+        NEED(rec, QFMU_ARRAY(vr, nvr), "valueReferences is NULL; nothing was changed");                   \
+        NEED(rec, QFMU_ARRAY(v, nv), "values is NULL; nothing was changed");                              \
+        NEED(rec, (nvr) == (nv), "nValues %zu is not nValueReferences %zu (every variable of this FMU is a " \
+             "scalar); nothing was changed", (size_t)(nv), (size_t)(nvr));                                 \
+    } while (0)
+
+EXPORT fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
+                                      const fmi3String categories[])
+{
+    TAKE(instance, rec);
+    NEED(rec, QFMU_ARRAY(categories, nCategories), "categories is NULL");
+    for (size_t i = 0; i < nCategories; ++i) NEED(rec, categories[i], "category %zu is NULL", i);
+    NEED(rec, qfmu_set_categories(rec, loggingOn, nCategories, categories),
+         "out of memory; the logger's settings are unchanged");
+    DONE(rec, fmi3OK);
 }
 
 EXPORT fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined,
                                               fmi3Float64 tolerance, fmi3Float64 startTime,
                                               fmi3Boolean stopTimeDefined, fmi3Float64 stopTime)
 {
-    if (!QFMU_LIVE(instance) || !R.fmi3EnterInitializationMode) return fmi3Error;
-#ifdef QFMU_CONTAINER
-    return R.fmi3EnterInitializationMode(instance, toleranceDefined, tolerance, startTime, stopTimeDefined,
-                                         stopTime);
-#else
-    const fmi3ValueReference vr = QFMU_START_TIME_VR;
-    fmi3Status s = R.fmi3SetFloat64(instance, &vr, 1, &startTime, 1);
-    if (s > fmi3Warning) return qfmu_status(s);
-    return qfmu_status(R.fmi3EnterInitializationMode(instance, toleranceDefined, tolerance, startTime,
-                                                     stopTimeDefined, stopTime));
-#endif
+    TAKE(instance, rec);
+    int r = qfmu_slave_setup(rec->slave, startTime, stopTimeDefined, stopTime, toleranceDefined, tolerance);
+    if (r == 0) r = qfmu_slave_call(rec->slave, "enter_initialization_mode", "[enterInitializationMode] PyObject_CallMethod");
+    if (r == 0) rec->phase = QFMU_INITIALIZING;
+    DONE(rec, r);
 }
+
+EXPORT fmi3Status fmi3ExitInitializationMode(fmi3Instance instance)
+{
+    TAKE(instance, rec);
+    int r = qfmu_slave_call(rec->slave, "exit_initialization_mode", "[exitInitializationMode] PyObject_CallMethod");
+    if (r == 0) rec->phase = QFMU_STEPPING;
+    DONE(rec, r);
+}
+
+EXPORT fmi3Status fmi3Terminate(fmi3Instance instance)
+{
+    TAKE(instance, rec);
+    int r = qfmu_slave_call(rec->slave, "terminate", "[terminate] PyObject_CallMethod");
+    if (r == 0) rec->phase = QFMU_TERMINATED;
+    DONE(rec, r);
+}
+
+EXPORT fmi3Status fmi3Reset(fmi3Instance instance)
+{
+    TAKE(instance, rec);
+    int r = qfmu_slave_reset(rec->slave);
+    if (r == 0) rec->phase = QFMU_INSTANTIATED;
+    DONE(rec, r);
+}
+
+EXPORT fmi3Status fmi3EnterStepMode(fmi3Instance instance)
+{
+    TAKE(instance, rec);
+    NEED(rec, rec->phase == QFMU_STEPPING, "this FMU has no event mode: it is in step mode after "
+         "fmi3ExitInitializationMode, and only then may fmi3EnterStepMode be called (a no-op)");
+    DONE(rec, fmi3OK);
+}
+
+#define QFMU_SERVED_TYPE(Type, T, KIND)                                                                        \
+    EXPORT fmi3Status fmi3Get##Type(fmi3Instance instance, const fmi3ValueReference valueReferences[],        \
+                                    size_t nValueReferences, T values[], size_t nValues)                       \
+    {                                                                                                          \
+        TAKE(instance, rec);                                                                                   \
+        NEED_ARRAYS(rec, valueReferences, nValueReferences, values, nValues);                                  \
+        DONE(rec, qfmu_slave_get(rec->slave, KIND, valueReferences, nValueReferences, (void*)values, nValues)); \
+    }                                                                                                          \
+    EXPORT fmi3Status fmi3Set##Type(fmi3Instance instance, const fmi3ValueReference valueReferences[],        \
+                                    size_t nValueReferences, const T values[], size_t nValues)                 \
+    {                                                                                                          \
+        TAKE(instance, rec);                                                                                   \
+        NEED_ARRAYS(rec, valueReferences, nValueReferences, values, nValues);                                  \
+        for (size_t i = 0; KIND == QFMU_STRING && i < nValues; ++i)                                            \
+            NEED(rec, *(const void* const*)(const void*)&values[i], "value %zu is NULL; nothing was changed", i); \
+        DONE(rec, qfmu_slave_set(rec->slave, KIND, valueReferences, nValueReferences, (const void*)values, nValues)); \
+    }
+QFMU_SERVED_TYPE(Float64, fmi3Float64, QFMU_REAL)
+QFMU_SERVED_TYPE(Int32, fmi3Int32, QFMU_INT32)
+QFMU_SERVED_TYPE(Int64, fmi3Int64, QFMU_INT64)
+QFMU_SERVED_TYPE(UInt64, fmi3UInt64, QFMU_UINT64)
+QFMU_SERVED_TYPE(Boolean, fmi3Boolean, QFMU_BOOL)
+QFMU_SERVED_TYPE(String, fmi3String, QFMU_STRING)
+#undef QFMU_SERVED_TYPE
 
 EXPORT fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint,
                              fmi3Float64 communicationStepSize, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
                              fmi3Boolean* eventHandlingNeeded, fmi3Boolean* terminateSimulation,
                              fmi3Boolean* earlyReturn, fmi3Float64* lastSuccessfulTime)
 {
-    if (!QFMU_LIVE(instance) || !R.fmi3DoStep) return fmi3Error;
-#ifdef QFMU_CONTAINER
-    return R.fmi3DoStep(instance, currentCommunicationPoint, communicationStepSize,
-                        noSetFMUStatePriorToCurrentPoint, eventHandlingNeeded, terminateSimulation, earlyReturn,
-                        lastSuccessfulTime);
-#else
-    if (eventHandlingNeeded) *eventHandlingNeeded = fmi3False;
-    if (terminateSimulation) *terminateSimulation = fmi3False;
-    if (earlyReturn) *earlyReturn = fmi3False;
-    qfmu_instance3* in = record_of(instance);
-    if (in) { /* served directly: cppfmu's fmi3DoStep around pythonfmu3's DoStep */
-        int terminate = 0;
-        int r = qfmu_slave_do_step(in->slave, currentCommunicationPoint, communicationStepSize, &terminate);
-        if (terminate && terminateSimulation) *terminateSimulation = fmi3True;
-        if (r != fmi3Fatal && lastSuccessfulTime)
-            *lastSuccessfulTime = r == fmi3OK ? currentCommunicationPoint + communicationStepSize
-                                              : currentCommunicationPoint;
-        return qfmu_status((fmi3Status)r);
-    }
-    return qfmu_status(R.fmi3DoStep(instance, currentCommunicationPoint, communicationStepSize,
-                                    noSetFMUStatePriorToCurrentPoint, eventHandlingNeeded, terminateSimulation,
-                                    earlyReturn, lastSuccessfulTime));
-#endif
+    (void)noSetFMUStatePriorToCurrentPoint;
+    TAKE(instance, rec);
+    NEED(rec, eventHandlingNeeded && terminateSimulation && earlyReturn && lastSuccessfulTime,
+         "an output argument (eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime) is NULL");
+    *eventHandlingNeeded = fmi3False;
+    *terminateSimulation = fmi3False;
+    *earlyReturn = fmi3False;
+    int terminate = 0;
+    int r = qfmu_slave_do_step(rec->slave, currentCommunicationPoint, communicationStepSize, &terminate);
+    if (terminate) *terminateSimulation = fmi3True;
+    if (r != fmi3Fatal) /* cppfmu's fmi3DoStep: the end of the step, or where it stopped */
+        *lastSuccessfulTime = r == fmi3OK ? currentCommunicationPoint + communicationStepSize : currentCommunicationPoint;
+    DONE(rec, r);
 }
 
-#define QFMU_FORWARD(ret, name, params, args, err) \
-    EXPORT ret name params { return R.name && QFMU_LIVE(instance) ? qfmu_status(R.name args) : (err); }
-QFMU_PLAIN3(QFMU_FORWARD)
-#undef QFMU_FORWARD
-
-/* ---- the calls served directly when the slave is ours (pyslave.h) ------------------------- */
-EXPORT fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                                 size_t nValueReferences, const fmi3Float64 values[], size_t nValues)
-{
-    if (!QFMU_LIVE(instance) || !QFMU_ARRAY(valueReferences, nValueReferences) || !QFMU_ARRAY(values, nValues))
-        return fmi3Error;
-    qfmu_instance3* in = record_of(instance);
-    if (in)
-        return qfmu_status((fmi3Status)qfmu_slave_set_real(in->slave, valueReferences, nValueReferences, values,
-                                                           nValues));
-    return R.fmi3SetFloat64 ? qfmu_status(R.fmi3SetFloat64(instance, valueReferences, nValueReferences, values,
-                                                           nValues)) : fmi3Error;
-}
-
-EXPORT fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                                 size_t nValueReferences, fmi3Float64 values[], size_t nValues)
-{
-    if (!QFMU_LIVE(instance) || !QFMU_ARRAY(valueReferences, nValueReferences) || !QFMU_ARRAY(values, nValues))
-        return fmi3Error;
-    qfmu_instance3* in = record_of(instance);
-    if (in)
-        return qfmu_status((fmi3Status)qfmu_slave_get_real(in->slave, valueReferences, nValueReferences, values,
-                                                           nValues));
-    return R.fmi3GetFloat64 ? qfmu_status(R.fmi3GetFloat64(instance, valueReferences, nValueReferences, values,
-                                                           nValues)) : fmi3Error;
-}
-
-/* pythonfmu3's reset makes a new Python slave: the direct calls follow it. */
-EXPORT fmi3Status fmi3Reset(fmi3Instance instance)
-{
-    if (!QFMU_LIVE(instance) || !R.fmi3Reset) return fmi3Error;
-    fmi3Status r = R.fmi3Reset(instance);
-    qfmu_instance3* in = record_of(instance);
-    if (in && !qfmu_slave_retake(in->slave)) {
-        in->slave = NULL; /* freed by retake */
-        remove_record(instance);
-    }
-    return qfmu_status(r);
-}
-
-EXPORT fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
-                                      const fmi3String categories[])
-{
-    if (!QFMU_LIVE(instance) || !QFMU_ARRAY(categories, nCategories) || !R.fmi3SetDebugLogging) return fmi3Error;
-    for (size_t i = 0; i < nCategories; ++i)
-        if (!categories[i]) return fmi3Error;
-    fmi3Status r = R.fmi3SetDebugLogging(instance, loggingOn, nCategories, categories);
-    qfmu_instance3* in = record_of(instance);
-    if (in && r == fmi3OK) { /* cppfmu's logger settings, mirrored */
-        free_categories3(in);
-        in->debug_logging = loggingOn != 0;
-        in->categories = nCategories ? (char**)calloc(nCategories, sizeof *in->categories) : NULL;
-        for (size_t i = 0; in->categories && i < nCategories; ++i) {
-            const char* c = categories[i] ? categories[i] : "";
-            size_t len = strlen(c) + 1;
-            in->categories[i] = (char*)malloc(len);
-            if (!in->categories[i]) break;
-            memcpy(in->categories[i], c, len);
-            in->n_categories = i + 1;
-        }
-    }
-    return qfmu_status(r);
-}
-
-/* ---- the FMU states: made here (registered), used and freed only by their own instance ----
- * pythonfmu3 trusts the pointers: a NULL, freed or foreign state, or a second free, would reach
- * its Python reference counts.  Refused with fmi3Error and nothing changed (as the FMI 2.0
- * front end's guards, instances.h). */
+/* ---- FMU states: made here (registered to their instance), used and freed only by it ---------- */
 EXPORT fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState* FMUState)
 {
-    if (!QFMU_LIVE(instance) || !FMUState || !R.fmi3GetFMUState) return fmi3Error;
-    if (*FMUState && !QFMU_STATE(instance, *FMUState)) return fmi3Error; /* an existing state is updated */
-    fmi3FMUState old = *FMUState;
-    fmi3Status r = qfmu_status(R.fmi3GetFMUState(instance, FMUState));
-    if (r <= fmi3Warning && *FMUState) {
-        if (old && old != *FMUState) qfmu_reg_remove(old, instance);
-        if (!qfmu_reg_add(*FMUState, instance)) return fmi3Error;
+    TAKE(instance, rec);
+    NEED(rec, FMUState, "FMUState is NULL");
+    NEED(rec, *FMUState == NULL || qfmu_reg_has_state(*FMUState, rec), "*FMUState is not a state of this instance");
+    NEED(rec, rec->phase != QFMU_TERMINATED, "the instance is terminated (fmi3Reset it first)");
+    void* made = NULL;
+    int r = qfmu_slave_get_state(rec->slave, &made);
+    if (r == 0 && !qfmu_reg_add(made, rec)) {
+        qfmu_slave_state_free(made);
+        return refuse(rec, __func__, "out of memory");
     }
-    return r;
+    if (r == 0) {
+        if (*FMUState && qfmu_reg_remove_state(*FMUState, rec)) qfmu_slave_state_free(*FMUState);
+        *FMUState = made;
+    }
+    DONE(rec, r);
 }
 
 EXPORT fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState)
 {
-    if (!QFMU_LIVE(instance) || !QFMU_STATE(instance, FMUState) || !R.fmi3SetFMUState) return fmi3Error;
-    return qfmu_status(R.fmi3SetFMUState(instance, FMUState));
+    TAKE(instance, rec);
+    NEED(rec, qfmu_reg_has_state(FMUState, rec), "FMUState is NULL, freed, or not a state of this instance");
+    int r = qfmu_slave_set_state(rec->slave, FMUState);
+    if (r == 0 && rec->phase == QFMU_TERMINATED) rec->phase = QFMU_STEPPING;
+    DONE(rec, r);
 }
 
 EXPORT fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState* FMUState)
 {
-    if (!QFMU_LIVE(instance) || !FMUState) return fmi3Error;
-    if (*FMUState == NULL) return fmi3OK; /* nothing to free, as the standard says */
-    if (!QFMU_STATE(instance, *FMUState) || !R.fmi3FreeFMUState) return fmi3Error;
-    fmi3FMUState was = *FMUState;
-    fmi3Status r = qfmu_status(R.fmi3FreeFMUState(instance, FMUState));
-    if (r <= fmi3Warning) qfmu_reg_remove(was, instance);
-    return r;
+    TAKE(instance, rec);
+    NEED(rec, FMUState, "FMUState is NULL");
+    if (*FMUState == NULL) DONE(rec, fmi3OK); /* nothing to free, as the standard says */
+    NEED(rec, qfmu_reg_remove_state(*FMUState, rec), "*FMUState is freed already, or not a state of this instance");
+    qfmu_slave_state_free(*FMUState);
+    *FMUState = NULL;
+    DONE(rec, fmi3OK);
 }
 
 EXPORT fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t* size)
 {
-    if (!QFMU_LIVE(instance) || !QFMU_STATE(instance, FMUState) || !size || !R.fmi3SerializedFMUStateSize)
-        return fmi3Error;
-    return qfmu_status(R.fmi3SerializedFMUStateSize(instance, FMUState, size));
+    TAKE(instance, rec);
+    NEED(rec, qfmu_reg_has_state(FMUState, rec), "FMUState is NULL, freed, or not a state of this instance");
+    NEED(rec, size, "size is NULL");
+    DONE(rec, qfmu_slave_state_size(rec->slave, FMUState, size));
 }
 
 EXPORT fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[],
                                         size_t size)
 {
-    if (!QFMU_LIVE(instance) || !QFMU_STATE(instance, FMUState) || !QFMU_ARRAY(serializedState, size)
-        || !R.fmi3SerializeFMUState)
-        return fmi3Error;
-    return qfmu_status(R.fmi3SerializeFMUState(instance, FMUState, serializedState, size));
+    TAKE(instance, rec);
+    NEED(rec, qfmu_reg_has_state(FMUState, rec), "FMUState is NULL, freed, or not a state of this instance");
+    NEED(rec, QFMU_ARRAY(serializedState, size), "serializedState is NULL");
+    DONE(rec, qfmu_slave_serialize(rec->slave, FMUState, (char*)serializedState, size));
 }
 
 EXPORT fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[], size_t size,
                                           fmi3FMUState* FMUState)
 {
-    if (!QFMU_LIVE(instance) || !QFMU_ARRAY(serializedState, size) || !FMUState || !R.fmi3DeserializeFMUState)
-        return fmi3Error;
-    if (*FMUState && !QFMU_STATE(instance, *FMUState)) return fmi3Error;
-    fmi3FMUState old = *FMUState;
-    fmi3Status r = qfmu_status(R.fmi3DeserializeFMUState(instance, serializedState, size, FMUState));
-    if (r <= fmi3Warning && *FMUState) {
-        if (old && old != *FMUState) qfmu_reg_remove(old, instance);
-        if (!qfmu_reg_add(*FMUState, instance)) return fmi3Error;
+    TAKE(instance, rec);
+    NEED(rec, QFMU_ARRAY(serializedState, size), "serializedState is NULL");
+    NEED(rec, FMUState, "FMUState is NULL");
+    NEED(rec, *FMUState == NULL || qfmu_reg_has_state(*FMUState, rec), "*FMUState is not a state of this instance");
+    void* made = NULL;
+    int r = qfmu_slave_deserialize(rec->slave, (const char*)serializedState, size, &made);
+    if (r == 0 && !qfmu_reg_add(made, rec)) {
+        qfmu_slave_state_free(made);
+        return refuse(rec, __func__, "out of memory");
     }
-    return r;
+    if (r == 0) {
+        if (*FMUState && qfmu_reg_remove_state(*FMUState, rec)) qfmu_slave_state_free(*FMUState);
+        *FMUState = made;
+    }
+    DONE(rec, r);
 }
 
-/* 1 if the instance's set/get/step calls are served directly (pyslave.h), else 0 (as the FMI
- * 2.0 front end's). */
-EXPORT int qfmuDirectCalls(fmi3Instance instance) { return QFMU_LIVE(instance) && record_of(instance) != NULL; }
+/* ---- what this FMU has not: fmi3Error and a message ------------------------------------------ */
+/* A get/set of a type the FMU has no variables of: nothing to do for no value reference, else
+ * the first value reference named. */
+static fmi3Status no_such_type(fmi3Instance instance, const char* call, const char* type,
+                               const fmi3ValueReference vr[], size_t n)
+{
+    TAKE(instance, rec);
+    if (n == 0) DONE(rec, fmi3OK);
+    NEED(rec, vr, "valueReferences is NULL");
+    return refuse(rec, call, "value reference %u is not a %s variable (this FMU has no %s variables)", vr[0], type, type);
+}
+
+#define QFMU_NO_TYPE(Type, T)                                                                                  \
+    EXPORT fmi3Status fmi3Get##Type(fmi3Instance instance, const fmi3ValueReference valueReferences[],        \
+                                    size_t nValueReferences, T values[], size_t nValues)                       \
+    { (void)values; (void)nValues; return no_such_type(instance, __func__, #Type, valueReferences, nValueReferences); } \
+    EXPORT fmi3Status fmi3Set##Type(fmi3Instance instance, const fmi3ValueReference valueReferences[],        \
+                                    size_t nValueReferences, const T values[], size_t nValues)                 \
+    { (void)values; (void)nValues; return no_such_type(instance, __func__, #Type, valueReferences, nValueReferences); }
+QFMU_NO_TYPE(Float32, fmi3Float32)
+QFMU_NO_TYPE(Int8, fmi3Int8)
+QFMU_NO_TYPE(UInt8, fmi3UInt8)
+QFMU_NO_TYPE(Int16, fmi3Int16)
+QFMU_NO_TYPE(UInt16, fmi3UInt16)
+QFMU_NO_TYPE(UInt32, fmi3UInt32)
+#undef QFMU_NO_TYPE
+
+EXPORT fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                size_t nValueReferences, size_t valueSizes[], fmi3Binary values[], size_t nValues)
+{
+    (void)valueSizes; (void)values; (void)nValues;
+    return no_such_type(instance, __func__, "Binary", valueReferences, nValueReferences);
+}
+
+EXPORT fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                size_t nValueReferences, const size_t valueSizes[], const fmi3Binary values[],
+                                size_t nValues)
+{
+    (void)valueSizes; (void)values; (void)nValues;
+    return no_such_type(instance, __func__, "Binary", valueReferences, nValueReferences);
+}
+
+EXPORT fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                               size_t nValueReferences, fmi3Clock values[])
+{
+    (void)values;
+    return no_such_type(instance, __func__, "Clock", valueReferences, nValueReferences);
+}
+
+EXPORT fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                               size_t nValueReferences, const fmi3Clock values[])
+{
+    (void)values;
+    return no_such_type(instance, __func__, "Clock", valueReferences, nValueReferences);
+}
+
+static fmi3Status not_offered(fmi3Instance instance, const char* call, const char* why)
+{
+    TAKE(instance, rec);
+    return refuse(rec, call, "%s", why);
+}
+
+#define QFMU_NO_CLOCKS "this FMU has no clocks"
+#define QFMU_ME_ONLY "a model exchange function; this FMU supports co-simulation only"
+
+#define QFMU_NOT_OFFERED(X) \
+    X(fmi3GetNumberOfVariableDependencies, (fmi3Instance instance, fmi3ValueReference valueReference, size_t* nDependencies), (valueReference, nDependencies), "this FMU declares no dependencies (providesDependencies is not set)") \
+    X(fmi3GetVariableDependencies, (fmi3Instance instance, fmi3ValueReference dependent, size_t elementIndicesOfDependent[], fmi3ValueReference independents[], size_t elementIndicesOfIndependents[], fmi3DependencyKind dependencyKinds[], size_t nDependencies), (dependent, elementIndicesOfDependent, independents, elementIndicesOfIndependents, dependencyKinds, nDependencies), "this FMU declares no dependencies (providesDependencies is not set)") \
+    X(fmi3GetDirectionalDerivative, (fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns, const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity), (unknowns, nUnknowns, knowns, nKnowns, seed, nSeed, sensitivity, nSensitivity), "this FMU provides no directional derivatives") \
+    X(fmi3GetAdjointDerivative, (fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns, const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity), (unknowns, nUnknowns, knowns, nKnowns, seed, nSeed, sensitivity, nSensitivity), "this FMU provides no adjoint derivatives") \
+    X(fmi3EnterConfigurationMode, (fmi3Instance instance), (instance), "this FMU has no structural parameters") \
+    X(fmi3ExitConfigurationMode, (fmi3Instance instance), (instance), "this FMU has no structural parameters") \
+    X(fmi3EnterEventMode, (fmi3Instance instance), (instance), "this FMU has no event mode (hasEventMode is false)") \
+    X(fmi3GetIntervalDecimal, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Float64 intervals[], fmi3IntervalQualifier qualifiers[]), (valueReferences, nValueReferences, intervals, qualifiers), QFMU_NO_CLOCKS) \
+    X(fmi3GetIntervalFraction, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3UInt64 counters[], fmi3UInt64 resolutions[], fmi3IntervalQualifier qualifiers[]), (valueReferences, nValueReferences, counters, resolutions, qualifiers), QFMU_NO_CLOCKS) \
+    X(fmi3GetShiftDecimal, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Float64 shifts[]), (valueReferences, nValueReferences, shifts), QFMU_NO_CLOCKS) \
+    X(fmi3GetShiftFraction, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3UInt64 counters[], fmi3UInt64 resolutions[]), (valueReferences, nValueReferences, counters, resolutions), QFMU_NO_CLOCKS) \
+    X(fmi3SetIntervalDecimal, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Float64 intervals[]), (valueReferences, nValueReferences, intervals), QFMU_NO_CLOCKS) \
+    X(fmi3SetIntervalFraction, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]), (valueReferences, nValueReferences, counters, resolutions), QFMU_NO_CLOCKS) \
+    X(fmi3SetShiftDecimal, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Float64 shifts[]), (valueReferences, nValueReferences, shifts), QFMU_NO_CLOCKS) \
+    X(fmi3SetShiftFraction, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]), (valueReferences, nValueReferences, counters, resolutions), QFMU_NO_CLOCKS) \
+    X(fmi3ActivateModelPartition, (fmi3Instance instance, fmi3ValueReference clockReference, fmi3Float64 activationTime), (clockReference, activationTime), "this FMU has no clocks (it supports no scheduled execution)") \
+    X(fmi3EvaluateDiscreteStates, (fmi3Instance instance), (instance), "this FMU has no event mode") \
+    X(fmi3UpdateDiscreteStates, (fmi3Instance instance, fmi3Boolean* discreteStatesNeedUpdate, fmi3Boolean* terminateSimulation, fmi3Boolean* nominalsOfContinuousStatesChanged, fmi3Boolean* valuesOfContinuousStatesChanged, fmi3Boolean* nextEventTimeDefined, fmi3Float64* nextEventTime), (discreteStatesNeedUpdate, terminateSimulation, nominalsOfContinuousStatesChanged, valuesOfContinuousStatesChanged, nextEventTimeDefined, nextEventTime), "this FMU has no event mode") \
+    X(fmi3EnterContinuousTimeMode, (fmi3Instance instance), (instance), QFMU_ME_ONLY) \
+    X(fmi3CompletedIntegratorStep, (fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean* enterEventMode, fmi3Boolean* terminateSimulation), (noSetFMUStatePriorToCurrentPoint, enterEventMode, terminateSimulation), QFMU_ME_ONLY) \
+    X(fmi3SetTime, (fmi3Instance instance, fmi3Float64 time), (time), QFMU_ME_ONLY) \
+    X(fmi3SetContinuousStates, (fmi3Instance instance, const fmi3Float64 continuousStates[], size_t nContinuousStates), (continuousStates, nContinuousStates), QFMU_ME_ONLY) \
+    X(fmi3GetContinuousStateDerivatives, (fmi3Instance instance, fmi3Float64 derivatives[], size_t nContinuousStates), (derivatives, nContinuousStates), QFMU_ME_ONLY) \
+    X(fmi3GetEventIndicators, (fmi3Instance instance, fmi3Float64 eventIndicators[], size_t nEventIndicators), (eventIndicators, nEventIndicators), QFMU_ME_ONLY) \
+    X(fmi3GetContinuousStates, (fmi3Instance instance, fmi3Float64 continuousStates[], size_t nContinuousStates), (continuousStates, nContinuousStates), QFMU_ME_ONLY) \
+    X(fmi3GetNominalsOfContinuousStates, (fmi3Instance instance, fmi3Float64 nominals[], size_t nContinuousStates), (nominals, nContinuousStates), QFMU_ME_ONLY) \
+    X(fmi3GetNumberOfEventIndicators, (fmi3Instance instance, size_t* nEventIndicators), (nEventIndicators), QFMU_ME_ONLY) \
+    X(fmi3GetNumberOfContinuousStates, (fmi3Instance instance, size_t* nContinuousStates), (nContinuousStates), QFMU_ME_ONLY) \
+    X(fmi3GetOutputDerivatives, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Int32 orders[], fmi3Float64 values[], size_t nValues), (valueReferences, nValueReferences, orders, values, nValues), "this FMU provides no output derivatives (maxOutputDerivativeOrder is 0)")
+
+static void qfmu_unused(int n, ...) { (void)n; }
+#define QFMU_REFUSE(name, params, args, why) \
+    EXPORT fmi3Status name params { qfmu_unused(0, QFMU_UNPACK args); return not_offered(instance, #name, why); }
+#define QFMU_UNPACK(...) __VA_ARGS__
+QFMU_NOT_OFFERED(QFMU_REFUSE)
+#undef QFMU_REFUSE
+#undef TAKE
+#undef DONE
+#undef NEED
+#endif
+
+/* pythonfmu3's binary exported it and quadfmu's hosts used to call it: nothing to finalize now
+ * (Python started here lives until the process exits).  Kept so that old hosts still link. */
+EXPORT void finalizePythonInterpreter(void) {}

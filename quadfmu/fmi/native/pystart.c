@@ -283,20 +283,21 @@ static int start(void* py, const char* where, int how, const char* home)
         note_why("it has no Py_IsInitialized/PyEval_SaveThread: not a CPython library");
         return 0;
     }
-    if (is_init()) {
-        snprintf(info, sizeof info, "Python already running in this process (%s)", where);
-        python_lib = py;
-        return 1;
-    }
     int major = 0, minor = 0;
     const char* text;
     if (!version_of(py, &major, &minor, &text)) {
         note_why("it has no readable Py_GetVersion");
         return 0;
     }
+    /* the same floor for a Python running already (the host's) as for one started here */
     if (major != 3 || minor < QFMU_MIN_MINOR) {
         note_why("it is Python %s; CPython 3.%d or later is needed", text, QFMU_MIN_MINOR);
         return 0;
+    }
+    if (is_init()) {
+        snprintf(info, sizeof info, "Python %d.%d already running in this process (%s)", major, minor, where);
+        python_lib = py;
+        return 1;
     }
     char xy[16];
     snprintf(xy, sizeof xy, "%d.%d", major, minor);
@@ -609,79 +610,9 @@ const char* qfmu_python_info(void) { return started == 1 ? info : ""; }
 
 const char* qfmu_python_trace(void) { return trace; }
 
-static void* open_in_own_folder(const char* file_name, const char* what, int python, char* err, size_t n)
+void qfmu_python_version(int* major, int* minor)
 {
-    char dir[QFMU_PATH_MAX], path[QFMU_PATH_MAX + 256];
-    if (!qfmu_own_directory(dir, sizeof dir)) {
-        copy_out(err, n, "cannot find the folder of this binary (dladdr failed)");
-        return NULL;
-    }
-    snprintf(path, sizeof path, "%s%c%s", dir, QFMU_SEP, file_name);
-    if (!qfmu_is_file(path)) {
-        if (err && n) snprintf(err, n, "%s %s is missing", what, path);
-        return NULL;
-    }
-    if (python && !qfmu_python_start(err, n)) return NULL;
-    void* h = qfmu_lib_open(path, 0);
-    if (!h && err && n) {
-        if (python) snprintf(err, n, "cannot load %s (%s): %s", what, info, qfmu_lib_error());
-        else snprintf(err, n, "cannot load %s: %s", what, qfmu_lib_error());
-    }
-    return h;
-}
-
-void* qfmu_open_beside(const char* file_name, const char* what, char* err, size_t n)
-{
-    return open_in_own_folder(file_name, what, 1, err, n);
-}
-
-void* qfmu_open_here(const char* file_name, const char* what, char* err, size_t n)
-{
-    return open_in_own_folder(file_name, what, 0, err, n);
-}
-
-int qfmu_probe_inner(const char* platform_dir, const char* suffix, char* err, size_t n)
-{
-    char dir[QFMU_PATH_MAX], path[QFMU_PATH_MAX + 64];
-    if (!qfmu_own_directory(dir, sizeof dir)) {
-        copy_out(err, n, "cannot find the folder of this binary (dladdr failed)");
-        return 0;
-    }
-    for (int up = 0; up < 2; ++up) {
-        char* slash = strrchr(dir, QFMU_SEP);
-        if (slash) *slash = '\0';
-    }
-    snprintf(path, sizeof path, "%s%cresources%ccontainer-inner.cfg", dir, QFMU_SEP, QFMU_SEP);
-    FILE* f = qfmu_fopen(path, "r");
-    if (!f) return 1; /* nothing to check */
-    char line[512];
-    int ok = 1;
-    while (ok && fgets(line, sizeof line, f)) {
-        line[strcspn(line, "\r\n")] = '\0';
-        if (strncmp(line, "model=", 6) != 0) continue;
-        const char* model = line + 6;
-        char lib[QFMU_PATH_MAX + 1024];
-        snprintf(lib, sizeof lib, "%s%cresources%c%s%cbinaries%c%s%c%s%s", dir, QFMU_SEP, QFMU_SEP, model, QFMU_SEP,
-                 QFMU_SEP, platform_dir, QFMU_SEP, model, suffix);
-        if (!qfmu_is_file(lib)) {
-            if (err && n) snprintf(err, n, "the inner FMU %s has no binary for %s (%s is missing)", model,
-                                   platform_dir, lib);
-            ok = 0;
-            break;
-        }
-        void* h = qfmu_lib_open(lib, 0); /* kept open: the container's runtime opens it again */
-        if (!h) {
-            if (err && n) snprintf(err, n, "the inner FMU %s cannot be loaded: %s", model, qfmu_lib_error());
-            ok = 0;
-            break;
-        }
-        int (*probe)(char*, size_t) = (int (*)(char*, size_t))qfmu_lib_symbol(h, "qfmuProbe");
-        char inner[sizeof failure];
-        if (probe && !probe(inner, sizeof inner)) {
-            if (err && n) snprintf(err, n, "the inner FMU %s cannot start: %s", model, inner);
-            ok = 0;
-        }
-    }
-    fclose(f);
-    return ok;
+    const char* text;
+    *major = *minor = 0;
+    if (started == 1) version_of(python_lib, major, minor, &text);
 }

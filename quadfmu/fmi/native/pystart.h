@@ -1,6 +1,6 @@
 /*
  * pystart.h -- finding and starting a Python interpreter in a host process, and loading a
- * library that needs it (PythonFMU's binary), independent of any FMI version.
+ * independent of any FMI version.
  *
  * The FMI 2.0 front end (pyfmu_loader.c) calls these on its first fmi2Instantiate; another
  * front end (FMI 3.0) calls them the same way.  None of them is thread-safe by itself: call
@@ -28,18 +28,7 @@ const char* qfmu_python_info(void);
 /* Every candidate tried, in order, and what became of it (one line, for a debug message). */
 const char* qfmu_python_trace(void);
 
-/* Python started (qfmu_python_start), then the library file_name in this loader's own folder
- * opened privately (RTLD_LOCAL).  what names it in messages ("PythonFMU's binary").  The
- * handle, or NULL with err. */
-void* qfmu_open_beside(const char* file_name, const char* what, char* err, size_t n);
-
-/* The library file_name in this loader's own folder opened privately, without Python. */
-void* qfmu_open_here(const char* file_name, const char* what, char* err, size_t n);
-
-/* For a container: every inner FMU listed in <fmu>/resources/container-inner.cfg (one
- * "model=<name>" line each, the FMU unpacked in resources/<name>/) has its binary for this
- * platform, and the loaders among them (those exporting qfmuProbe) can start.  1, or 0 with
- * the first inner FMU's message in err. */
-int qfmu_probe_inner(const char* platform_dir, const char* suffix, char* err, size_t n);
+/* The X.Y of the Python in use (after qfmu_python_start succeeded). */
+void qfmu_python_version(int* major, int* minor);
 
 #endif

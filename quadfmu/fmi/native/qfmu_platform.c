@@ -22,6 +22,7 @@
 #include <fcntl.h>
 #include <limits.h>
 #include <pthread.h>
+#include <sched.h>
 #include <pwd.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -194,27 +195,32 @@ void qfmu_registry_lock(void) { pthread_mutex_lock(&qfmu_reg_mutex); }
 void qfmu_registry_unlock(void) { pthread_mutex_unlock(&qfmu_reg_mutex); }
 #endif
 
-/* ---- at exit: PythonFMU's PyState released before its static destructor ------------------ */
-/* PythonFMU 0.7.0 (and pythonfmu3 0.3.4) keep their PyState in a namespace-scope shared_ptr
- * and reset it again from a destructor function (onLibraryUnload).  At exit the C++ static
- * destructors run first (__cxa_atexit), then the libraries' destructor functions (_dl_fini): the
- * second reset releases the shared_ptr's control block again, in freed memory (valgrind: an
- * invalid read in finalizePythonInterpreter), and glibc aborts in a later free ("corrupted
- * double-linked list").  A handler registered with atexit after that library was loaded runs
- * before its static destructors (in reverse order of registration), so the state is released
- * once, while everything is alive, and both later resets find it empty.  The release calls no
- * Python (the PyState's thread owns Python only when it started it, which never happens
- * behind this loader: Python is running before PythonFMU's first call). */
-static void (*exit_finalize)(void);
+/* ---- per-thread slots, yielding ------------------------------------------------------ */
+#ifndef _WIN32
+static pthread_key_t qfmu_slot_key;
+static pthread_once_t qfmu_slot_once = PTHREAD_ONCE_INIT;
+static void (*qfmu_slot_exit)(void*);
+static int qfmu_slot_ok = 0;
 
-static void finalize_at_exit(void)
+static void qfmu_slot_destructor(void* value)
 {
-    if (exit_finalize) exit_finalize();
+    if (value && qfmu_slot_exit) qfmu_slot_exit(value);
 }
 
-void qfmu_finalize_at_exit(void (*finalize)(void))
+static void qfmu_slot_make(void) { qfmu_slot_ok = pthread_key_create(&qfmu_slot_key, qfmu_slot_destructor) == 0; }
+
+int qfmu_thread_slot_set(void (*at_thread_exit)(void*), void* value)
 {
-    if (!finalize || exit_finalize) return;
-    exit_finalize = finalize;
-    atexit(finalize_at_exit);
+    qfmu_slot_exit = at_thread_exit;
+    pthread_once(&qfmu_slot_once, qfmu_slot_make);
+    return qfmu_slot_ok && pthread_setspecific(qfmu_slot_key, value) == 0;
 }
+
+void* qfmu_thread_slot_get(void)
+{
+    pthread_once(&qfmu_slot_once, qfmu_slot_make);
+    return qfmu_slot_ok ? pthread_getspecific(qfmu_slot_key) : NULL;
+}
+
+void qfmu_yield(void) { sched_yield(); }
+#endif

@@ -74,9 +74,13 @@ const char* qfmu_getenv(const char* name);
 int qfmu_setenv(const char* name, const char* value);
 int qfmu_unsetenv(const char* name);
 
-/* Call finalize (PythonFMU's finalizePythonInterpreter) at exit, before the C++ static
- * destructors of the library it comes from: see qfmu_platform.c.  Once per loader. */
-void qfmu_finalize_at_exit(void (*finalize)(void));
+/* One value per thread (the FMI 2.0 and 3.0 front ends keep a foreign thread's Python thread
+ * state in it, pyslave.c): set, read, and at_thread_exit(value) called when a thread whose
+ * value is not NULL ends (not at process exit).  One slot per loader. */
+int qfmu_thread_slot_set(void (*at_thread_exit)(void*), void* value);
+void* qfmu_thread_slot_get(void);
+/* Let other threads run (a free waiting for a call in flight on the same instance). */
+void qfmu_yield(void);
 
 /* One process-wide lock for the loader's one-time work. */
 void qfmu_lock(void);

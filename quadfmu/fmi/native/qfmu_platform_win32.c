@@ -405,6 +405,38 @@ static SRWLOCK qfmu_reg_srw = SRWLOCK_INIT;
 void qfmu_registry_lock(void) { AcquireSRWLockExclusive(&qfmu_reg_srw); }
 void qfmu_registry_unlock(void) { ReleaseSRWLockExclusive(&qfmu_reg_srw); }
 
+/* ---- per-thread slots (a fiber-local slot: its callback runs when the thread ends) ------- */
+static DWORD qfmu_fls = FLS_OUT_OF_INDEXES;
+static INIT_ONCE qfmu_fls_once = INIT_ONCE_STATIC_INIT;
+static void (*qfmu_slot_exit)(void*);
+
+static VOID WINAPI qfmu_fls_callback(PVOID value)
+{
+    if (value && qfmu_slot_exit) qfmu_slot_exit(value);
+}
+
+static BOOL CALLBACK qfmu_fls_make(PINIT_ONCE once, PVOID param, PVOID* context)
+{
+    (void)once; (void)param; (void)context;
+    qfmu_fls = FlsAlloc(qfmu_fls_callback);
+    return TRUE;
+}
+
+int qfmu_thread_slot_set(void (*at_thread_exit)(void*), void* value)
+{
+    qfmu_slot_exit = at_thread_exit;
+    InitOnceExecuteOnce(&qfmu_fls_once, qfmu_fls_make, NULL, NULL);
+    return qfmu_fls != FLS_OUT_OF_INDEXES && FlsSetValue(qfmu_fls, value);
+}
+
+void* qfmu_thread_slot_get(void)
+{
+    InitOnceExecuteOnce(&qfmu_fls_once, qfmu_fls_make, NULL, NULL);
+    return qfmu_fls != FLS_OUT_OF_INDEXES ? FlsGetValue(qfmu_fls) : NULL;
+}
+
+void qfmu_yield(void) { SwitchToThread(); }
+
 /* ---- where Windows keeps its Pythons ----------------------------------------------------- */
 static int known_candidate(const qfmu_python_candidate* list, int count, const wchar_t* path)
 {

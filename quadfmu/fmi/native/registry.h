@@ -1,34 +1,64 @@
 /*
- * registry.h -- the native loader's registry of live instances and their FMU states, under the
- * registry lock (qfmu_platform.h): what both front ends check every call against (instances.h
- * for FMI 2.0, pyfmu_loader3.c for FMI 3.0).  Nothing here knows FMI's types.
+ * registry.h -- the native loader's core, shared by both front ends (pyfmu_loader.c, FMI 2.0;
+ * pyfmu_loader3.c, FMI 3.0), which include it after their types: the registry of live
+ * instances and their FMU states, the atomic take that holds an instance for the length of a
+ * call, the phases every call is checked against, and the record of an instance (its Python
+ * slave, its logger's settings, the last step).  Nothing here knows FMI's types.
+ *
+ * Every exported call on an instance is:  if (!qfmu_take(c)) refuse; ...; qfmu_give(c).
+ * qfmu_take answers NULL for an instance the loader did not hand out or has freed, and for one
+ * being freed; a free (qfmu_take_to_free) marks the instance dying under the registry lock --
+ * from then on every take refuses it -- and waits until the calls in flight on it returned,
+ * so that it never frees what another thread is using (two threads freeing one instance: one
+ * frees it, the other finds it dying or gone and does nothing).
  *
  * SPDX-License-Identifier: MIT
  */
 #ifndef QFMU_REGISTRY_H
 #define QFMU_REGISTRY_H
 
+#include "pyslave.h"
 #include "qfmu_platform.h"
 #include <stdlib.h>
+#include <string.h>
 
-/* ---- the registry ------------------------------------------------------------------------ */
+/* The phases the loader tracks itself (the Python slave enforces the full state machine; these
+ * guard what never reaches it, and the calls after a free). */
+typedef enum { QFMU_INSTANTIATED, QFMU_INITIALIZING, QFMU_STEPPING, QFMU_TERMINATED } qfmu_phase;
+
+/* A component's record (the component pointer the host holds is the record itself). */
 typedef struct {
-    void* p;     /* a component, or a state */
-    void* owner; /* NULL for a component; its component for a state */
-    void* data;  /* a component's: the front end's record of it (qfmu_reg_set_data) */
+    qfmu_slave* slave;
+    char* name;
+    int logging;       /* the library's logger: on/off (FMI 2.0: everything; FMI 3.0: debug messages) */
+    char** categories; /* and the categories asked for (none: all) */
+    size_t n_categories;
+    qfmu_phase phase;
+    double last_time;  /* FMI 2.0's fmi2LastSuccessfulTime, fmi2Terminated */
+    int terminated;
+    void* host;        /* the front end's copy of the host's callbacks */
+} qfmu_record;
+
+typedef struct {
+    void* p;       /* an instance (a record, or the container runtime's), or a state */
+    void* owner;   /* NULL for an instance; its instance for a state */
+    unsigned busy; /* an instance's calls in flight */
+    int dying;     /* an instance being freed: every take refuses it */
 } qfmu_entry;
 
 static qfmu_entry* qfmu_reg = NULL;
 static size_t qfmu_reg_n = 0, qfmu_reg_cap = 0;
+static size_t qfmu_live = 0; /* records registered */
 
-static long qfmu_reg_find(void* p, void* owner)
+static inline long qfmu_reg_find(const void* p, const void* owner)
 {
     for (size_t i = 0; i < qfmu_reg_n; ++i)
         if (qfmu_reg[i].p == p && qfmu_reg[i].owner == owner) return (long)i;
     return -1;
 }
 
-static int qfmu_reg_add(void* p, void* owner)
+/* Registers (p, owner); 0 when out of memory. */
+static inline int qfmu_reg_add(void* p, void* owner)
 {
     int ok = 1;
     qfmu_registry_lock();
@@ -42,56 +72,208 @@ static int qfmu_reg_add(void* p, void* owner)
                 qfmu_reg_cap = cap;
             }
         }
-        if (ok) qfmu_reg[qfmu_reg_n++] = (qfmu_entry){p, owner, NULL};
+        if (ok) {
+            qfmu_reg[qfmu_reg_n++] = (qfmu_entry){p, owner, 0, 0};
+            if (!owner) ++qfmu_live;
+        }
     }
     qfmu_registry_unlock();
     return ok;
 }
 
-/* Removes (p, owner); 1 if it was there.  Removing a component removes its states too. */
-static int qfmu_reg_remove(void* p, void* owner)
+/* Removes a state of its record; 1 if it was there. */
+static inline int qfmu_reg_remove_state(void* state, void* owner)
 {
     qfmu_registry_lock();
-    long i = qfmu_reg_find(p, owner);
+    long i = state ? qfmu_reg_find(state, owner) : -1;
     if (i >= 0) qfmu_reg[i] = qfmu_reg[--qfmu_reg_n];
-    if (i >= 0 && owner == NULL) {
-        for (size_t j = 0; j < qfmu_reg_n;) {
-            if (qfmu_reg[j].owner == p) qfmu_reg[j] = qfmu_reg[--qfmu_reg_n];
-            else ++j;
-        }
-    }
     qfmu_registry_unlock();
     return i >= 0;
 }
 
-static int qfmu_reg_has(void* p, void* owner)
+static inline int qfmu_reg_has_state(void* state, void* owner)
 {
     qfmu_registry_lock();
-    int found = p != NULL && qfmu_reg_find(p, owner) >= 0;
+    int found = state != NULL && qfmu_reg_find(state, owner) >= 0;
     qfmu_registry_unlock();
     return found;
 }
 
-/* A live component's record (*data, NULL if none was set); 0 if c is not live. */
-static int qfmu_reg_get(void* c, void** data)
+/* The instance c, held for one call (its record for the front ends); NULL if c is not a live
+ * instance, or is being freed. */
+static inline void* qfmu_take(void* c)
 {
     qfmu_registry_lock();
-    long i = c != NULL ? qfmu_reg_find(c, NULL) : -1;
-    *data = i >= 0 ? qfmu_reg[i].data : NULL;
+    long i = c ? qfmu_reg_find(c, NULL) : -1;
+    if (i >= 0 && qfmu_reg[i].dying) i = -1;
+    if (i >= 0) ++qfmu_reg[i].busy;
     qfmu_registry_unlock();
-    return i >= 0;
+    return i >= 0 ? c : NULL;
 }
 
-static void qfmu_reg_set_data(void* c, void* data)
+static inline void qfmu_give(void* c)
 {
     qfmu_registry_lock();
     long i = qfmu_reg_find(c, NULL);
-    if (i >= 0) qfmu_reg[i].data = data;
+    if (i >= 0 && qfmu_reg[i].busy) --qfmu_reg[i].busy;
     qfmu_registry_unlock();
 }
 
-#define QFMU_LIVE(c) qfmu_reg_has((c), NULL)
-#define QFMU_STATE(c, s) qfmu_reg_has((s), (c))
+/* For a free: the instance c, taken out of the registry once no call is in flight on it (its
+ * states stay, for qfmu_pop_state); NULL if c is not live or another thread is freeing it. */
+static inline void* qfmu_take_to_free(void* c)
+{
+    qfmu_registry_lock();
+    long i = c ? qfmu_reg_find(c, NULL) : -1;
+    if (i >= 0 && qfmu_reg[i].dying) i = -1;
+    if (i >= 0) qfmu_reg[i].dying = 1;
+    qfmu_registry_unlock();
+    if (i < 0) return NULL;
+    for (;;) { /* wait for the calls in flight (another thread's: FMI forbids it, hosts do it) */
+        qfmu_registry_lock();
+        i = qfmu_reg_find(c, NULL);
+        if (qfmu_reg[i].busy == 0) break;
+        qfmu_registry_unlock();
+        qfmu_yield();
+    }
+    qfmu_reg[i] = qfmu_reg[--qfmu_reg_n];
+    --qfmu_live;
+    qfmu_registry_unlock();
+    return c;
+}
+
+/* One state of owner taken out of the registry, or NULL when it has none left. */
+static inline void* qfmu_pop_state(void* owner)
+{
+    void* state = NULL;
+    qfmu_registry_lock();
+    for (size_t j = 0; j < qfmu_reg_n && !state; ++j)
+        if (qfmu_reg[j].owner == owner) {
+            state = qfmu_reg[j].p;
+            qfmu_reg[j] = qfmu_reg[--qfmu_reg_n];
+        }
+    qfmu_registry_unlock();
+    return state;
+}
+
+/* No instance left: a foreign thread may drop its kept Python thread state (pyslave.h). */
+static inline int qfmu_none_live(void)
+{
+    qfmu_registry_lock();
+    int none = qfmu_live == 0;
+    qfmu_registry_unlock();
+    return none;
+}
+
+/* Frees a record once taken out (its slave, its strings); states first, by the caller. */
+static inline void qfmu_record_free(qfmu_record* rec)
+{
+    qfmu_slave_free(rec->slave);
+    for (size_t i = 0; i < rec->n_categories; ++i) free(rec->categories[i]);
+    free(rec->categories);
+    free(rec->name);
+    free(rec->host);
+    free(rec);
+}
+
+/* The library logger's settings, as fmiXSetDebugLogging gives them; 0 when out of memory (then
+ * nothing is changed: the filter stays what it was). */
+static inline int qfmu_set_categories(qfmu_record* rec, int on, size_t n, const char* const* cat)
+{
+    char** copy = n ? (char**)calloc(n, sizeof *copy) : NULL;
+    if (n && !copy) return 0;
+    for (size_t i = 0; i < n; ++i) {
+        size_t len = strlen(cat[i]) + 1;
+        copy[i] = (char*)malloc(len);
+        if (!copy[i]) {
+            for (size_t j = 0; j < i; ++j) free(copy[j]);
+            free(copy);
+            return 0;
+        }
+        memcpy(copy[i], cat[i], len);
+    }
+    for (size_t i = 0; i < rec->n_categories; ++i) free(rec->categories[i]);
+    free(rec->categories);
+    rec->categories = copy;
+    rec->n_categories = n;
+    rec->logging = on != 0;
+    return 1;
+}
+
+/* Whether the library's logger lets a message of this category through (the filter only). */
+static inline int qfmu_category_passes(const qfmu_record* rec, const char* category)
+{
+    if (!rec->n_categories) return 1;
+    for (size_t i = 0; i < rec->n_categories; ++i)
+        if (strcmp(rec->categories[i], category ? category : "") == 0) return 1;
+    return 0;
+}
+
+/* A plain-text path from a file URI (file:///a%20b/ -> /a b/; file://localhost/ too; on
+ * Windows file:///C:/x -> C:/x), every %XX decoded; or the text itself when it is no URI.
+ * 0 if it does not fit or a %XX is malformed. */
+static inline int qfmu_path_from_uri(const char* uri, char* out, size_t size)
+{
+    const char* p = uri;
+    if (strncmp(p, "file://", 7) == 0) {
+        p += 7;
+        if (strncmp(p, "localhost/", 10) == 0) p += 9;
+        else if (*p != '/') return 0; /* another host */
+#ifdef _WIN32
+        if (p[0] == '/' && p[1] && p[2] == ':') ++p;
+#endif
+    } else if (strncmp(p, "file:/", 6) == 0) {
+        p += 5;
+    }
+    size_t j = 0;
+    for (; *p; ++p) {
+        char ch = *p;
+        if (ch == '%') {
+            int hi, lo;
+            char h = p[1], l = h ? p[2] : 0;
+            hi = h >= '0' && h <= '9' ? h - '0' : h >= 'a' && h <= 'f' ? h - 'a' + 10 : h >= 'A' && h <= 'F' ? h - 'A' + 10 : -1;
+            lo = l >= '0' && l <= '9' ? l - '0' : l >= 'a' && l <= 'f' ? l - 'a' + 10 : l >= 'A' && l <= 'F' ? l - 'A' + 10 : -1;
+            if (hi < 0 || lo < 0) return 0;
+            ch = (char)(hi * 16 + lo);
+            p += 2;
+        }
+        if (j + 1 >= size) return 0;
+        out[j++] = ch;
+    }
+    out[j] = '\0';
+    return 1;
+}
+
+/* The FMU's resources folder: the host's (decoded) when it holds slavemodule.txt, else the one
+ * beside this binary (<fmu>/binaries/<platform>/../../resources), which is this FMU's whatever
+ * the host passed.  0 if neither holds it. */
+static inline int qfmu_resources(const char* given, int is_uri, char* out, size_t size)
+{
+    char probe[QFMU_PATH_MAX + 32];
+    if (given && given[0] && (is_uri ? qfmu_path_from_uri(given, out, size) : (snprintf(out, size, "%s", given), 1))) {
+        size_t len = strlen(out);
+        while (len > 1 && (out[len - 1] == '/' || out[len - 1] == QFMU_SEP)) out[--len] = '\0';
+        snprintf(probe, sizeof probe, "%s%cslavemodule.txt", out, QFMU_SEP);
+        if (qfmu_is_file(probe)) return 1;
+    }
+    if (!qfmu_own_directory(out, size)) return 0;
+    for (int up = 0; up < 2; ++up) {
+        char* slash = strrchr(out, QFMU_SEP);
+#ifdef _WIN32
+        char* fwd = strrchr(out, '/');
+        if (!slash || (fwd && fwd > slash)) slash = fwd;
+#endif
+        if (!slash) return 0;
+        *slash = '\0';
+    }
+    if (strlen(out) + sizeof "/resources" > size) return 0;
+    size_t len = strlen(out);
+    out[len] = QFMU_SEP;
+    memcpy(out + len + 1, "resources", sizeof "resources");
+    snprintf(probe, sizeof probe, "%s%cslavemodule.txt", out, QFMU_SEP);
+    return qfmu_is_file(probe);
+}
+
 #define QFMU_ARRAY(a, n) ((n) == 0 || (a) != NULL) /* an array a call reads or writes n values of */
 
 #endif
