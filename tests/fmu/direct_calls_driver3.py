@@ -1,12 +1,14 @@
 """``direct_calls_driver.py`` for the FMI 3.0 FMUs: the same script of calls, in FMI 3.0.
 
-    python direct_calls_driver3.py FMU
+    python direct_calls_driver3.py FMU [reference]
 
 Steps with inputs set and outputs read, a refusal of each served call (an output set, an
 unknown value reference read, a step at the wrong time, a NaN input), the step's
 ``terminateSimulation`` and ``lastSuccessfulTime``, a category filter and debug logging off,
 an FMU state saved and restored, fmi3Reset and steps after it. The transcript holds every
-call's status, every value read (hex) and every message, and ``qfmuDirectCalls``.
+call's status, every value read (hex) and every message. Also the Int32 and Boolean calls and
+the FMU state serialized and deserialized: every call pythonfmu3 implements (the others abort
+its binary, the reference of ``reference``: see direct_calls_driver.py).
 """
 
 from __future__ import annotations
@@ -26,6 +28,12 @@ def main() -> None:
     path = sys.argv[1]
     md = read_model_description(path)
     unzipped = extract(path)
+    reference = sys.argv[2:] == ["reference"]
+    if reference:  # pythonfmu3's own binary in place of the loader
+        from quadfmu.fmi.loader import PLATFORM3, pythonfmu_binary
+
+        shutil.copyfile(pythonfmu_binary(fmi3=True),
+                        f"{unzipped}/binaries/{PLATFORM3}/{md.coSimulation.modelIdentifier}.so")
     slave = FMU3Slave(guid=md.guid, unzipDirectory=unzipped,
                       modelIdentifier=md.coSimulation.modelIdentifier, instanceName="inst")
 
@@ -35,16 +43,17 @@ def main() -> None:
     slave.instantiate(loggingOn=True, logMessage=log)
     lib = slave.dll
     comp = ctypes.c_void_p(slave.component)
-    direct = lib.qfmuDirectCalls
-    direct.argtypes, direct.restype = [ctypes.c_void_p], ctypes.c_int
-    events.append(["direct", direct(comp)])
+    if not reference:  # the loader's messages of which Python it uses: pythonfmu3 has none
+        del events[:]
 
     f64 = {v.name: v.valueReference for v in md.modelVariables if v.type == "Float64"}
     outputs = [f64[v.name] for v in md.modelVariables if v.causality == "output" and v.type == "Float64"]
     inputs = [f64[v.name] for v in md.modelVariables if v.causality == "input" and v.type == "Float64"]
     for name in ("fmi3SetFloat64", "fmi3GetFloat64", "fmi3DoStep", "fmi3EnterInitializationMode",
                  "fmi3ExitInitializationMode", "fmi3Reset", "fmi3Terminate", "fmi3SetDebugLogging",
-                 "fmi3GetFMUState", "fmi3SetFMUState", "fmi3FreeFMUState"):
+                 "fmi3GetFMUState", "fmi3SetFMUState", "fmi3FreeFMUState", "fmi3GetInt32", "fmi3SetInt32",
+                 "fmi3GetBoolean", "fmi3SetBoolean", "fmi3SerializedFMUStateSize", "fmi3SerializeFMUState",
+                 "fmi3DeserializeFMUState"):
         getattr(lib, name).argtypes = None
         getattr(lib, name).restype = ctypes.c_int
     size = ctypes.c_size_t
@@ -73,6 +82,32 @@ def main() -> None:
         events.append(["stepFlags", [bool(f.value) for f in flags], float(last.value).hex()])
         return status
 
+    typed = {"Int32": ctypes.c_int32, "Boolean": fmi3Boolean}
+    of_type = {k: [v.valueReference for v in md.modelVariables if v.type == k] for k in typed}
+
+    def typed_calls() -> None:
+        for kind, ct in typed.items():
+            vrs = of_type[kind] or [outputs[0]]  # none of this type: a Float64 asked for, refused
+            n = len(vrs)
+            out = (ct * n)()
+            if call(f"get{kind}", getattr(lib, f"fmi3Get{kind}"), comp, (ctypes.c_uint * n)(*vrs), size(n), out,
+                    size(n)) == 0:
+                events.append(["values", [int(x) if kind == "Int32" else bool(x) for x in out]])
+            call(f"set{kind}", getattr(lib, f"fmi3Set{kind}"), comp, (ctypes.c_uint * 1)(vrs[0]), size(1),
+                 (ct * 1)(*out[:1]), size(1))
+            out1 = (ct * 1)()
+            call(f"get{kind}Float", getattr(lib, f"fmi3Get{kind}"), comp, (ctypes.c_uint * 1)(outputs[0]), size(1),
+                 out1, size(1))  # a Float64 asked for as this type: refused
+
+    def serialized(state: ctypes.c_void_p) -> ctypes.c_void_p:
+        n = size()
+        call("stateSize", lib.fmi3SerializedFMUStateSize, comp, state, ctypes.byref(n))
+        buf = ctypes.create_string_buffer(n.value)
+        call("serialize", lib.fmi3SerializeFMUState, comp, state, buf, n)
+        back = ctypes.c_void_p()
+        call("deserialize", lib.fmi3DeserializeFMUState, comp, buf, n, ctypes.byref(back))
+        return back
+
     def run(t0: float, steps: int, u: list[float]) -> float:
         t = t0
         for k in range(steps):
@@ -90,7 +125,9 @@ def main() -> None:
         call("exit", lib.fmi3ExitInitializationMode, comp)
 
     u0 = [1.0 + 0.5 * i for i in range(len(inputs))]
+    typed_calls()  # in the Instantiated state
     start()
+    typed_calls()  # in step mode
     t = run(0.0, 5, u0)
     if outputs:
         set_real(outputs[:1], [1.0])        # an output: refused (the slave raises)
@@ -105,7 +142,11 @@ def main() -> None:
     t = run(t, 2, u0)
     call("setState", lib.fmi3SetFMUState, comp, state)
     run(t_saved, 2, u0)
+    back = serialized(state)
+    call("setDeserialized", lib.fmi3SetFMUState, comp, back)
+    run(t_saved, 1, u0)
     call("freeState", lib.fmi3FreeFMUState, comp, ctypes.byref(state))
+    call("freeDeserialized", lib.fmi3FreeFMUState, comp, ctypes.byref(back))
     categories = (ctypes.c_char_p * 1)(b"logStatusError")
     call("debugLogging", lib.fmi3SetDebugLogging, comp, fmi3Boolean(True), size(1), categories)
     step(t + 5.0)                           # refused, logged in logStatusError
@@ -117,7 +158,6 @@ def main() -> None:
     step(t)                                 # refused; what is logged depends on debug logging
     call("debugLogging", lib.fmi3SetDebugLogging, comp, fmi3Boolean(True), size(0), None)
     call("reset", lib.fmi3Reset, comp)
-    events.append(["direct", direct(comp)])
     start()
     run(0.0, 5, u0)
     call("terminate", lib.fmi3Terminate, comp)
