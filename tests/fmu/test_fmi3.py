@@ -560,17 +560,22 @@ def test_careless_fmi3_calls_are_refused_and_the_host_lives(built3, component, t
     """The loader checks every FMI 3.0 call against its registry of live instances and their
     states (registry.h), as the FMI 2.0 front end does: NULL arrays, a NULL, foreign or freed
     state, a made-up or freed instance and a second fmi3FreeInstance get fmi3Error (or
-    nothing), where pythonfmu3 0.3.4 alone takes the host down (SIGSEGV); the other instance
-    then runs normally."""
+    nothing), where pythonfmu3 0.3.4 alone takes the host down (SIGSEGV); so do the functions
+    pythonfmu3 left unimplemented (its binary aborted the host), refusals repeated ten times
+    (it dropped references on each), wrong array sizes, stopTime before startTime, a call its
+    phases do not allow after fmi3Terminate; a wrong or NULL instantiation token gets no
+    instance. The other instance then runs normally."""
     env = {**os.environ, "TMPDIR": str(tmp_path)}
     proc = subprocess.run([sys.executable, str(HOSTILE), str(built3.fmus3[component])], env=env,
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, f"the host died (exit {proc.returncode}):\n{proc.stderr[-2000:]}"
     got = json.loads(next(x for x in proc.stdout.splitlines() if x.startswith("RESULT "))[len("RESULT "):])
     fine = {"get state", "set state", "free state", "free a NULL state", "b: enter initialization",
-            "b: exit initialization", "b: step", "b: get", "b: terminate"}
+            "b: exit initialization", "b: step", "b: get", "b: terminate", "b: reset"}
+    assert got["instantiate with a wrong token"] == got["instantiate with a NULL token"] == "NULL"
+    assert len(got) >= 90
     for call, status in got.items():
-        if status == "void" or call == "b: output":
+        if status == "void" or call == "b: output" or call.startswith("instantiate"):
             continue
         assert status == (0 if call in fine else 3), (call, status)
     assert list(tmp_path.iterdir()) == []

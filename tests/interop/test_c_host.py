@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from fmpy import extract, read_model_description
 
-from quadfmu.fmi.loader import REAL_BINARY, python_config
+from quadfmu.fmi.loader import python_config, pythonfmu_binary
 from quadfmu.fmi.master import simulate_open_loop
 
 HERE = Path(__file__).resolve().parent
@@ -146,12 +146,15 @@ def test_the_c_host_runs_every_fmu_like_fmpy_from_a_clean_environment(host, unzi
 
 
 def test_the_unwrapped_pythonfmu_binary_still_fails_there(host, unzipped, tmp_path):
-    """PythonFMU's own binary (kept beside the loader) does not load in a C host: the defect
-    the loader works around (PythonFMU issue #202). If this fails, PythonFMU fixed it."""
+    """PythonFMU's own binary (the installed package's; the FMUs no longer ship it) does not
+    load in a C host: one of the defects the loader replaces it for (PythonFMU issue #202). If
+    this fails, PythonFMU fixed it."""
+    if pythonfmu_binary() is None:
+        pytest.skip("PythonFMU is not installed")
     folder, md = unzipped["plant"]
     copy = Path(shutil.copytree(folder, tmp_path / "plant"))
     lib = copy / "binaries" / "linux64"
-    shutil.copyfile(lib / REAL_BINARY, lib / f"{md.coSimulation.modelIdentifier}.so")
+    shutil.copyfile(pythonfmu_binary(), lib / f"{md.coSimulation.modelIdentifier}.so")
     proc = run(command(host, copy, md, tmp_path / "x.csv", "plant"), timeout=60)
     assert proc.returncode == 2 and "undefined symbol" in proc.stderr and "_Py" in proc.stderr
 
@@ -274,3 +277,35 @@ def test_a_preloaded_python_older_than_38_is_refused_with_its_whole_version(host
     assert f"the process has a Python library in its global scope that cannot be used: {lib}: it is Python " \
         f"{version} (" in errors[0] and "CPython 3.8 or later is needed" in errors[0]
     assert "[GCC " in errors[0]  # the whole version string, compiler included
+
+
+# ---- foreign threads (issue 27): one Python thread state per thread, kept -----------------------
+def thread_host_run(compile_c_host, unzipped, mode: str, steps: int = 400) -> dict:
+    """tests/interop/c_host/thread_host.c stepping the plant, the controller and the wind in
+    ``mode``: their outputs (hex), the mean cost of a step, the thread states the loader made."""
+    exe = compile_c_host("thread_host")
+    specs = []
+    for case in ("plant", "controller", "wind"):
+        folder, md = unzipped[case]
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        specs.append(f"{folder},{md.coSimulation.modelIdentifier},{md.guid},"
+                     + ":".join(str(vr[n]) for n in real_outputs(md)))
+    proc = run([str(exe), mode, str(steps), "0.001", *specs], timeout=300)
+    assert proc.returncode == 0, (mode, proc.returncode, proc.stderr[-2000:])
+    lines = dict(line.split(" ", 1) if not line.startswith("fmu ") else line.split(": ", 1)
+                 for line in proc.stdout.splitlines())
+    return lines
+
+
+def test_three_fmus_stepped_from_three_threads_give_a_single_threads_bits(compile_c_host, unzipped):
+    """Three FMUs stepped at once from three threads the host made (pthreads Python never saw),
+    and from one thread other than the instantiating one, give the bits of the single-thread
+    run; the loader makes one Python thread state per such thread and keeps it (it made and
+    destroyed one around every call: 11 per step of the stand in Ecos)."""
+    single = thread_host_run(compile_c_host, unzipped, "single")
+    threads = thread_host_run(compile_c_host, unzipped, "threads")
+    other = thread_host_run(compile_c_host, unzipped, "other")
+    for k in range(3):
+        assert threads[f"fmu {k}"] == other[f"fmu {k}"] == single[f"fmu {k}"], k
+    assert single["thread_states"] == "0"  # the main thread started Python: it has its state
+    assert threads["thread_states"] == "3" and other["thread_states"] == "1"

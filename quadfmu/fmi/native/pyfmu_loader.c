@@ -217,6 +217,7 @@ static fmi2Status qfmu_status(int s) { return (fmi2Status)s; }
 #endif
 static void load(void)
 {
+    qfmu_pin_self();
     if (!qfmu_python_start(failure, sizeof failure) ||
         !qfmu_slave_bind(failure, sizeof failure)) {
         state = -1;
@@ -349,6 +350,10 @@ EXPORT int qfmuDirectCalls(fmi2Component c)
     qfmu_give(c);
     return 1;
 }
+
+/* How many Python thread states the loader made for threads Python did not know (one per
+ * such thread, kept while it lives: pyslave.h); for tests and benchmarks. */
+EXPORT unsigned long qfmuThreadStates(void) { return qfmu_slave_thread_states(); }
 
 /* ---- the calls: each takes the instance for its length -------------------------------------- */
 #define TAKE(c, rec) qfmu_record* rec = (qfmu_record*)qfmu_take(c); if (!rec) return fmi2Error

@@ -243,6 +243,7 @@ static fmi3Status qfmu_status(int s) { return (fmi3Status)s; }
 static void load(void)
 {
     int major, minor;
+    qfmu_pin_self();
     if (!qfmu_python_start(failure, sizeof failure)) {
         state = -1;
         return;
@@ -387,6 +388,10 @@ EXPORT int qfmuDirectCalls(fmi3Instance instance)
     return 1;
 }
 
+/* How many Python thread states the loader made for threads Python did not know (one per
+ * such thread, kept while it lives: pyslave.h); for tests and benchmarks. */
+EXPORT unsigned long qfmuThreadStates(void) { return qfmu_slave_thread_states(); }
+
 /* ---- the calls: each takes the instance for its length -------------------------------------- */
 #define TAKE(c, rec) qfmu_record* rec = (qfmu_record*)qfmu_take(c); if (!rec) return fmi3Error
 #define DONE(rec, r) do { fmi3Status r_ = qfmu_status(r); qfmu_give(rec); return r_; } while (0)
@@ -499,15 +504,14 @@ EXPORT fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunica
 {
     (void)noSetFMUStatePriorToCurrentPoint;
     TAKE(instance, rec);
-    NEED(rec, eventHandlingNeeded && terminateSimulation && earlyReturn && lastSuccessfulTime,
-         "an output argument (eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime) is NULL");
-    *eventHandlingNeeded = fmi3False;
-    *terminateSimulation = fmi3False;
-    *earlyReturn = fmi3False;
+    /* NULL outputs are not written (pythonfmu3 took them; some hosts pass them) */
+    if (eventHandlingNeeded) *eventHandlingNeeded = fmi3False;
+    if (terminateSimulation) *terminateSimulation = fmi3False;
+    if (earlyReturn) *earlyReturn = fmi3False;
     int terminate = 0;
     int r = qfmu_slave_do_step(rec->slave, currentCommunicationPoint, communicationStepSize, &terminate);
-    if (terminate) *terminateSimulation = fmi3True;
-    if (r != fmi3Fatal) /* cppfmu's fmi3DoStep: the end of the step, or where it stopped */
+    if (terminate && terminateSimulation) *terminateSimulation = fmi3True;
+    if (r != fmi3Fatal && lastSuccessfulTime) /* cppfmu's fmi3DoStep: the end of the step, or where it stopped */
         *lastSuccessfulTime = r == fmi3OK ? currentCommunicationPoint + communicationStepSize : currentCommunicationPoint;
     DONE(rec, r);
 }

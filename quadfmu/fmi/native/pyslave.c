@@ -24,6 +24,9 @@ static struct {
     void (*gil_release)(int);
     void* (*this_thread_state)(void);
     void* (*save_thread)(void);
+    void (*restore_thread)(void*);
+    void (*thread_clear)(void*);
+    void (*thread_delete_current)(void);
     int (*is_initialized)(void);
     int (*is_finalizing)(void); /* _Py_IsFinalizing (3.8-3.12) or Py_IsFinalizing (3.13); may be NULL */
     PyObject* (*import)(const char*);
@@ -78,6 +81,9 @@ int qfmu_slave_bind(char* err, size_t n)
     QFMU_PY(gil_release, "PyGILState_Release");
     QFMU_PY(this_thread_state, "PyGILState_GetThisThreadState");
     QFMU_PY(save_thread, "PyEval_SaveThread");
+    QFMU_PY(restore_thread, "PyEval_RestoreThread");
+    QFMU_PY(thread_clear, "PyThreadState_Clear");
+    QFMU_PY(thread_delete_current, "PyThreadState_DeleteCurrent");
     QFMU_PY(is_initialized, "Py_IsInitialized");
     QFMU_PY(import, "PyImport_ImportModule");
     QFMU_PY(getattr, "PyObject_GetAttrString");
@@ -130,38 +136,38 @@ int qfmu_slave_bind(char* err, size_t n)
 #define QFMU_KEPT 2 /* gil_take's answer when it made the calling thread's state: give it back by saving */
 static unsigned long made_states = 0;
 
-/* A foreign thread's end (or qfmu_slave_thread_done): its thread state released, unless Python
- * is gone (a host's Py_Finalize deleted every thread state already) or going. */
+/* A foreign thread's end (or qfmu_slave_thread_done): its thread state (value) released, unless
+ * Python is gone (a host's Py_Finalize deleted every thread state already) or going.  Not
+ * through PyGILState_Release: at thread exit Python's own thread-local slot may be cleared
+ * already (the C library empties every slot before it calls the destructors). */
 static void release_kept(void* value)
 {
-    (void)value;
-    if (!P.is_initialized() || (P.is_finalizing && P.is_finalizing())) return;
-    P.gil_ensure();     /* the GIL, and the state's count 2 */
-    P.gil_release(0);   /* LOCKED: count 1, the GIL still held */
-    P.gil_release(1);   /* UNLOCKED, count 0: the state is cleared and deleted, the GIL released */
+    if (!value || !P.is_initialized() || (P.is_finalizing && P.is_finalizing())) return;
+    P.restore_thread(value); /* the GIL, with this state current */
+    P.thread_clear(value);
+    P.thread_delete_current(); /* deleted, the GIL released */
 }
 
 static int gil_take(void)
 {
     if (P.this_thread_state() != NULL) return P.gil_ensure(); /* a thread Python knows: nothing is made */
-    int g = P.gil_ensure(); /* makes this thread's state, kept (count 1) until the thread ends */
-    (void)g;
+    P.gil_ensure(); /* makes this thread's state (count 1), kept until the thread ends */
     __atomic_add_fetch(&made_states, 1, __ATOMIC_RELAXED);
-    qfmu_thread_slot_set(release_kept, (void*)1);
     return QFMU_KEPT;
 }
 
 static void gil_give(int g)
 {
-    if (g == QFMU_KEPT) P.save_thread(); /* the GIL released, the state kept */
+    if (g == QFMU_KEPT) qfmu_thread_slot_set(release_kept, P.save_thread()); /* the GIL released, the state kept */
     else P.gil_release(g);
 }
 
 void qfmu_slave_thread_done(void)
 {
-    if (bound != 1 || !qfmu_thread_slot_get()) return;
-    release_kept((void*)1);
+    void* kept = bound == 1 ? qfmu_thread_slot_get() : NULL;
+    if (!kept) return;
     qfmu_thread_slot_set(release_kept, NULL);
+    release_kept(kept);
 }
 
 unsigned long qfmu_slave_thread_states(void) { return __atomic_load_n(&made_states, __ATOMIC_RELAXED); }

@@ -223,4 +223,10 @@ void* qfmu_thread_slot_get(void)
 }
 
 void qfmu_yield(void) { sched_yield(); }
+
+void qfmu_pin_self(void)
+{
+    Dl_info dli;
+    if (dladdr((void*)qfmu_pin_self, &dli) && dli.dli_fname) dlopen(dli.dli_fname, RTLD_NOW | RTLD_NODELETE);
+}
 #endif

@@ -79,6 +79,9 @@ int qfmu_unsetenv(const char* name);
  * value is not NULL ends (not at process exit).  One slot per loader. */
 int qfmu_thread_slot_set(void (*at_thread_exit)(void*), void* value);
 void* qfmu_thread_slot_get(void);
+/* Keep this loader mapped until the process exits, whoever unloads it (FMPy does at each free):
+ * Python objects, thread-exit callbacks and a running interpreter refer to its code. */
+void qfmu_pin_self(void);
 /* Let other threads run (a free waiting for a call in flight on the same instance). */
 void qfmu_yield(void);
 

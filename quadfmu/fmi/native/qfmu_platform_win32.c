@@ -437,6 +437,13 @@ void* qfmu_thread_slot_get(void)
 
 void qfmu_yield(void) { SwitchToThread(); }
 
+void qfmu_pin_self(void)
+{
+    HMODULE self;
+    GetModuleHandleExW(GET_MODULE_HANDLE_EX_FLAG_FROM_ADDRESS | GET_MODULE_HANDLE_EX_FLAG_PIN,
+                       (LPCWSTR)(void*)qfmu_pin_self, &self);
+}
+
 /* ---- where Windows keeps its Pythons ----------------------------------------------------- */
 static int known_candidate(const qfmu_python_candidate* list, int count, const wchar_t* path)
 {
