@@ -10,7 +10,8 @@ shipped nor loaded: the loader serves every FMI call over the Python slave itsel
 (``native/pyslave.c``). On the first ``fmi2Instantiate`` it (``native/pystart.c``) uses the
 host's Python if the process has one, else the interpreter bundled in a standalone FMU
 (:mod:`quadfmu.fmi.standalone`), else the building interpreter, else any
-``libpython3.{13..8}`` it finds, and starts it (docs/interop.md; docs/pythonfmu-202.md). What the FMU was built with is read from
+``libpython3.{13..8}`` it finds, and starts it (docs/interop.md; docs/pythonfmu-202.md).
+What the FMU was built with is read from
 ``resources/python-runtime/python.cfg``, so no path of this machine is compiled in. The
 container FMUs get the loader's container variant (``QFMU_CONTAINER``) in front of FMPy's
 container runtime: it checks that every inner FMU can start before the runtime, which aborts

@@ -42,7 +42,8 @@ def main() -> None:
     if reference:  # PythonFMU's own binary in place of the loader
         from quadfmu.fmi.loader import pythonfmu_binary
 
-        shutil.copyfile(pythonfmu_binary(), f"{unzipped}/binaries/linux64/{md.coSimulation.modelIdentifier}.so")
+        ident = md.coSimulation.modelIdentifier
+        shutil.copyfile(pythonfmu_binary(), f"{unzipped}/binaries/linux64/{ident}.so")
     slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped,
                       modelIdentifier=md.coSimulation.modelIdentifier, instanceName="inst")
 

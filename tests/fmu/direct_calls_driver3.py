@@ -90,13 +90,15 @@ def main() -> None:
             vrs = of_type[kind] or [outputs[0]]  # none of this type: a Float64 asked for, refused
             n = len(vrs)
             out = (ct * n)()
-            if call(f"get{kind}", getattr(lib, f"fmi3Get{kind}"), comp, (ctypes.c_uint * n)(*vrs), size(n), out,
+            if call(f"get{kind}", getattr(lib, f"fmi3Get{kind}"), comp, (ctypes.c_uint * n)(*vrs), size(n),
+                    out,
                     size(n)) == 0:
                 events.append(["values", [int(x) if kind == "Int32" else bool(x) for x in out]])
             call(f"set{kind}", getattr(lib, f"fmi3Set{kind}"), comp, (ctypes.c_uint * 1)(vrs[0]), size(1),
                  (ct * 1)(*out[:1]), size(1))
             out1 = (ct * 1)()
-            call(f"get{kind}Float", getattr(lib, f"fmi3Get{kind}"), comp, (ctypes.c_uint * 1)(outputs[0]), size(1),
+            call(f"get{kind}Float", getattr(lib, f"fmi3Get{kind}"), comp, (ctypes.c_uint * 1)(outputs[0]),
+                 size(1),
                  out1, size(1))  # a Float64 asked for as this type: refused
 
     def serialized(state: ctypes.c_void_p) -> ctypes.c_void_p:

@@ -55,7 +55,8 @@ def main() -> None:
             slave.doStep(currentCommunicationPoint=k * 1e-3, communicationStepSize=1e-3)
         return list(slave.getReal(outputs))
 
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=str(folder), modelIdentifier=ident, instanceName="odd folder")
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=str(folder), modelIdentifier=ident,
+                      instanceName="odd folder")
     slave.instantiate()  # FMPy passes the folder as a file URI, every odd character %-encoded
     got["uri"] = Path(folder).as_uri()
     got["run in the odd folder"] = run(slave)
@@ -72,7 +73,8 @@ def main() -> None:
 
     inst = lib.fmi2Instantiate
     messages: list[str] = []
-    logger = fmi2CallbackLoggerTYPE(lambda env, name, status, category, message: messages.append(message.decode()))
+    logger = fmi2CallbackLoggerTYPE(
+        lambda env, name, status, category, message: messages.append(message.decode()))
     functions = fmi2CallbackFunctions()
     functions.logger = logger
     functions.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)

@@ -138,7 +138,8 @@ def main() -> None:
     inst = fn("fmi3InstantiateCoSimulation", ctypes.c_char_p, ctypes.c_char_p, ctypes.c_char_p, B, B, B, B, V,
               SZ, V, V, V, restype=V)
     folder = f"{unzipped}/resources".encode()
-    for label, token in (("a wrong token", b"{00000000-0000-0000-0000-000000000000}"), ("a NULL token", None)):
+    for label, token in (("a wrong token", b"{00000000-0000-0000-0000-000000000000}"),
+                         ("a NULL token", None)):
         made = inst(b"c", token, folder, False, False, False, False, None, 0, None, None, None)
         got[f"instantiate with {label}"] = "instance" if made else "NULL"
         if made:

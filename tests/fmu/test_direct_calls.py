@@ -68,10 +68,11 @@ def test_every_fmi2_call_answers_what_pythonfmu_answers(built, tmp_path, compone
     assert ours == theirs
     # the script did reach what it is about: refusals of each call, the slave's error state, the
     # fatal messages of exceptions, a filtered log, steps after the reset, every kind of call
-    kinds = {(e[0], e[1]) for e in ours if len(e) == 2}
+    kinds = {(e[0], e[1]) for e in ours if len(e) == 2 and isinstance(e[1], int)}
     assert {("get", 3), ("step", 3), ("step", 0), ("get", 0), ("enterAgain", 3), ("getInteger", 3),
             ("getBoolean", 3), ("directional", 3), ("cancel", 3), ("integerStatus", 3), ("serialize", 0),
-            ("deserialize", 0), ("deserializeBad", 3), ("setDeserialized", 0), ("resetAfterTerminate", 0)} <= kinds
+            ("deserialize", 0), ("deserializeBad", 3), ("setDeserialized", 0),
+            ("resetAfterTerminate", 0)} <= kinds
     fatal = [e for e in ours if e[0] == "log" and "Fatal py exception" in e[4]]
     assert any("[getReal] PyObject_CallMethod" in e[4] for e in fatal)
     assert all(e[2] == 3 for e in fatal)  # logged with the status returned, not fmi2Fatal
@@ -96,7 +97,7 @@ def test_every_fmi3_call_pythonfmu3_serves_answers_what_it_answers(built3, tmp_p
     ours = transcript(fmu, tmp_path, reference=False, driver=DRIVER3)
     theirs = as_loader_answers(transcript(fmu, tmp_path, reference=True, driver=DRIVER3), 1, ours)
     assert ours == theirs
-    kinds = {(e[0], e[1]) for e in ours if len(e) == 2}
+    kinds = {(e[0], e[1]) for e in ours if len(e) == 2 and isinstance(e[1], int)}
     assert {("set", 3), ("get", 3), ("step", 3), ("step", 0), ("get", 0), ("serialize", 0),
             ("deserialize", 0), ("setDeserialized", 0), ("getInt32", 3)} <= kinds
     fatal = [e for e in ours if e[0] == "log" and "Fatal py exception" in e[3]]

@@ -37,13 +37,12 @@ from quadfmu.fmi.build import FMI3_DIR, build_fmu3, entry_script
 from quadfmu.fmi.loader import (
     CONTAINER_INNER,
     CONTAINER_RUNTIME,
-    REAL_BINARY3,
     container_loader3,
     native_loader3,
+    pythonfmu_binary,
 )
 from quadfmu.fmi.master import simulate_system
 from quadfmu.fmi.packaging import ALL_FMUS, FLAGS3, fix_model_description3, load_component
-from quadfmu.models.adapter import START_TIME_VR
 
 ROOT = Path(__file__).resolve().parents[2]
 MESSAGES: list[tuple[int, str]] = []
@@ -181,8 +180,11 @@ def test_the_loader_exports_fmi3_and_needs_only_libc(fmus3, tmp_path):
         pytest.skip(loader.note or "no readelf")
     files = entries(fmus3["plant"])
     assert files["binaries/x86_64-linux/QuadrotorPlant.so"] == loader.binary
-    real = tmp_path / REAL_BINARY3
-    real.write_bytes(files[f"binaries/x86_64-linux/{REAL_BINARY3}"])
+    assert [n for n in files if n.startswith("binaries/x86_64-linux/")] == [
+        "binaries/x86_64-linux/QuadrotorPlant.so"]
+    real = pythonfmu_binary(fmi3=True)  # not shipped: what the loader stands in for, export by export
+    if real is None:
+        pytest.skip("pythonfmu3 is not installed")
     lib = tmp_path / "loader.so"
     lib.write_bytes(loader.binary)
 
@@ -198,8 +200,6 @@ def test_the_loader_exports_fmi3_and_needs_only_libc(fmus3, tmp_path):
     dynamic = subprocess.run([readelf, "-d", "-W", str(lib)], capture_output=True, text=True,
                              check=True).stdout
     assert re.findall(r"\(NEEDED\)\s+Shared library: \[(.+?)\]", dynamic) == ["libc.so.6"]
-    src = (ROOT / "quadfmu" / "fmi" / "native" / "pyfmu_loader3.c").read_text()
-    assert f"#define QFMU_START_TIME_VR {START_TIME_VR:#X}u".replace("0X", "0x") in src
 
 
 def _dynamic_symbols(readelf: str, path: Path) -> set[str]:

@@ -29,10 +29,12 @@ def test_calls_that_crashed_pythonfmu_are_answered_and_the_host_lives(built, tmp
     assert proc.returncode == 0, f"the host died (exit {proc.returncode}):\n{proc.stderr[-2000:]}"
     got = json.loads(next(x for x in proc.stdout.splitlines() if x.startswith("RESULT "))[len("RESULT "):])
     assert "%23" in got["uri"] and "%3F" in got["uri"] and "%25" in got["uri"] and "%C3%A9" in got["uri"]
-    assert len(got["run in the odd folder"]) > 0 and got["outputs after the refusals"] == got["run in the odd folder"]
+    ran = got["run in the odd folder"]
+    assert len(ran) > 0 and got["outputs after the refusals"] == ran
     assert got["get String"] == got["set String"] == 3
     assert got["set FMI 3.0's start-time reference"] == 3
-    assert got["instantiate with NULL instanceName"] == got["instantiate with NULL fmuResourceLocation"] == "NULL"
+    assert got["instantiate with NULL instanceName"] == "NULL"
+    assert got["instantiate with NULL fmuResourceLocation"] == "NULL"
     assert "instanceName is NULL" in got["message for NULL instanceName"]
     assert "fmuResourceLocation is NULL" in got["message for NULL fmuResourceLocation"]
     assert got["steps before the free, then the refusal"] == [True, 3]

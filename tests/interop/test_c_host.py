@@ -309,3 +309,45 @@ def test_three_fmus_stepped_from_three_threads_give_a_single_threads_bits(compil
         assert threads[f"fmu {k}"] == other[f"fmu {k}"] == single[f"fmu {k}"], k
     assert single["thread_states"] == "0"  # the main thread started Python: it has its state
     assert threads["thread_states"] == "3" and other["thread_states"] == "1"
+
+
+# ---- Python versions, found or running (issue 26) ---------------------------------------------
+def python_host_run(compile_c_host, lib: Path, version: str, folder: Path,
+                    md) -> subprocess.CompletedProcess:
+    """tests/interop/c_host/python_host.c: a C host that starts ``lib`` itself, then loads the FMU."""
+    exe = compile_c_host("python_host")
+    return run([str(exe), str(lib), version, str(folder), md.coSimulation.modelIdentifier, md.guid],
+               timeout=120)
+
+
+def test_a_running_host_python_older_than_38_is_refused_with_one_error(compile_c_host, unzipped):
+    """A host that started Python 3.7 itself: the loader used to take any running interpreter
+    ("already running") and go on; now one fmi2Error names the version and what is needed."""
+    lib = pyenv_library("3.7")
+    if lib is None:
+        pytest.skip("no pyenv Python 3.7 with a shared library")
+    folder, md = unzipped["wind"]
+    proc = python_host_run(compile_c_host, lib, "2", folder, md)
+    assert proc.returncode == 4, (proc.returncode, proc.stdout, proc.stderr[-2000:])
+    errors = [ln for ln in proc.stdout.splitlines() if ln.startswith("[3] ")]
+    assert len(errors) == 1 and "it is Python 3.7" in errors[0]
+    assert "CPython 3.8 or later is needed" in errors[0]
+
+
+def test_a_running_python_38_runs_fmi2_and_is_refused_by_fmi3_with_one_error(compile_c_host, unzipped,
+                                                                              built3, tmp_path):
+    """pythonfmu3 0.3.4's Python side does not import on 3.8: the FMI 3.0 FMUs say so in one
+    fmi3Error (they used to crash the host: pythonfmu3's constructor dereferenced NULL); the FMI
+    2.0 ones run on it."""
+    lib = pyenv_library("3.8")
+    if lib is None:
+        pytest.skip("no pyenv Python 3.8 with a shared library")
+    folder, md = unzipped["wind"]
+    ok = python_host_run(compile_c_host, lib, "2", folder, md)
+    assert ok.returncode == 0 and "instance: yes" in ok.stdout, ok.stdout
+    folder3 = Path(extract(str(built3.fmus3["wind"]), unzipdir=str(tmp_path / "wind3")))
+    md3 = read_model_description(str(folder3))
+    proc = python_host_run(compile_c_host, lib, "3", folder3, md3)
+    assert proc.returncode == 4, (proc.returncode, proc.stdout, proc.stderr[-2000:])
+    errors = [ln for ln in proc.stdout.splitlines() if ln.startswith("[3] ")]
+    assert len(errors) == 1 and "is 3.8" in errors[0] and "needs CPython 3.9 or later" in errors[0]
