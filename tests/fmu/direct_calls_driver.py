@@ -185,7 +185,7 @@ def main() -> None:
     run(t_saved, 2, u0)
     back = serialized(state)
     call("setDeserialized", lib.fmi2SetFMUstate, comp, back)
-    run(t_saved, 1, u0)
+    run(t_saved, 2, u0)  # the same two steps again: where the NaN step below continues
     call("getStateAgain", lib.fmi2GetFMUstate, comp, ctypes.byref(back))  # updates the state
     call("freeState", lib.fmi2FreeFMUstate, comp, ctypes.byref(state))
     call("freeDeserialized", lib.fmi2FreeFMUstate, comp, ctypes.byref(back))

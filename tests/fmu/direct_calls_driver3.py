@@ -146,7 +146,7 @@ def main() -> None:
     run(t_saved, 2, u0)
     back = serialized(state)
     call("setDeserialized", lib.fmi3SetFMUState, comp, back)
-    run(t_saved, 1, u0)
+    run(t_saved, 2, u0)  # the same two steps again: where the NaN step below continues
     call("freeState", lib.fmi3FreeFMUState, comp, ctypes.byref(state))
     call("freeDeserialized", lib.fmi3FreeFMUState, comp, ctypes.byref(back))
     categories = (ctypes.c_char_p * 1)(b"logStatusError")

@@ -57,6 +57,53 @@ def main(fmu: str, seed: int, calls: int) -> dict:
     t = [0.0]
     changed: list[str] = []
     refused = 0
+    called = {"fmi2Instantiate", "fmi2FreeInstance"}
+    kind_names = {0: "fmi2DoStep", 1: "fmi2SetReal", 2: "fmi2GetReal", 3: "fmi2SetInteger",
+                  4: "fmi2SetBoolean",
+                  5: "fmi2SetupExperiment", 6: "fmi2EnterInitializationMode", 7: "fmi2ExitInitializationMode",
+                  8: "fmi2Terminate", 9: "fmi2Reset", 10: "fmi2GetFMUstate", 11: "fmi2SetFMUstate",
+                  12: "fmi2FreeFMUstate", 13: "fmi2SerializedFMUstateSize", 14: "fmi2DeSerializeFMUstate"}
+
+    def maybe(array: object) -> object:
+        return array if rng.random() < 0.85 else None
+
+    def rest(c: object) -> tuple[int, str]:
+        """One of the other exported functions, with random (sometimes NULL) arguments."""
+        name = rng.choice(["fmi2GetInteger", "fmi2GetBoolean", "fmi2GetString", "fmi2SetString",
+                           "fmi2SetDebugLogging", "fmi2GetDirectionalDerivative",
+                           "fmi2SetRealInputDerivatives", "fmi2GetRealOutputDerivatives", "fmi2CancelStep",
+                           "fmi2GetStatus", "fmi2GetRealStatus", "fmi2GetIntegerStatus",
+                           "fmi2GetBooleanStatus",
+                           "fmi2GetStringStatus", "fmi2GetVersion", "fmi2GetTypesPlatform"])
+        fn = getattr(dll, name)
+        pool = {"fmi2GetInteger": ints, "fmi2GetBoolean": bools}.get(name, reals)
+        v = vrs(pool)
+        n = len(v)
+        vr = maybe((ctypes.c_uint * max(n, 1))(*v))
+        if name in ("fmi2GetInteger", "fmi2GetBoolean"):
+            return fn(c, vr, n, maybe((ctypes.c_int * max(n, 1))())), name
+        if name == "fmi2GetString":
+            return fn(c, vr, n, maybe((ctypes.c_char_p * max(n, 1))())), name
+        if name == "fmi2SetString":
+            return fn(c, vr, n, maybe((ctypes.c_char_p * max(n, 1))(*([b"x"] * n)))), name
+        if name == "fmi2SetDebugLogging":
+            cats = [rng.choice([b"logAll", b"logStatusError", b"nonsense"]) for _ in range(rng.randrange(3))]
+            names = maybe((ctypes.c_char_p * max(len(cats), 1))(*cats))
+            return fn(c, rng.randrange(2), len(cats), names), name
+        real = (ctypes.c_double * max(n, 1))()
+        if name == "fmi2GetDirectionalDerivative":
+            return fn(c, vr, n, vr, n, maybe(real), maybe(real)), name
+        if name in ("fmi2SetRealInputDerivatives", "fmi2GetRealOutputDerivatives"):
+            return fn(c, vr, n, maybe((ctypes.c_int * max(n, 1))(*([1] * n))), maybe(real)), name
+        if name == "fmi2CancelStep":
+            return fn(c), name
+        if name in ("fmi2GetVersion", "fmi2GetTypesPlatform"):
+            fn.restype = ctypes.c_char_p
+            return (0 if fn() else 3), name
+        out = {"fmi2GetStatus": ctypes.c_int(), "fmi2GetRealStatus": ctypes.c_double(),
+               "fmi2GetIntegerStatus": ctypes.c_int(), "fmi2GetBooleanStatus": ctypes.c_int(),
+               "fmi2GetStringStatus": ctypes.c_char_p()}[name]
+        return fn(c, rng.randrange(5), ctypes.byref(out) if rng.random() < 0.85 else None), name
 
     def snapshot() -> tuple[float, ...] | None:
         if comp is None:
@@ -84,7 +131,7 @@ def main(fmu: str, seed: int, calls: int) -> dict:
 
     for i in range(calls):
         c = target()
-        kind = rng.randrange(16)
+        kind = rng.randrange(20)  # 15..19: a free (sometimes), or one of the other functions
         before = snapshot()
         mutating = True  # whether an accepted call may change values
         if kind == 0:
@@ -171,7 +218,7 @@ def main(fmu: str, seed: int, calls: int) -> dict:
                 states.append(out)
             mutating = False
         else:
-            if rng.random() < 0.2 and comp is not None:  # free it (twice, sometimes), then a new one
+            if rng.random() < 0.06 and comp is not None:  # free it (twice, sometimes), then a new one
                 dll.fmi2FreeInstance(comp)
                 if rng.random() < 0.5:
                     dll.fmi2FreeInstance(comp)
@@ -181,8 +228,13 @@ def main(fmu: str, seed: int, calls: int) -> dict:
                 comp = slave.component
                 t[0] = 0.0
                 continue
-            status = dll.fmi2CancelStep(c)
+            status, name = rest(c)
+            called.add(name)
             mutating = False
+        if kind in kind_names:
+            called.add(kind_names[kind])
+            if kind == 13:
+                called.update({"fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate"})
         if status != OK:
             refused += 1
         after = snapshot()
@@ -195,6 +247,7 @@ def main(fmu: str, seed: int, calls: int) -> dict:
     fresh = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
                       instanceName="after")
     return {"calls": calls, "refused": refused, "changed": changed, "reference": reference,
+            "called": sorted(called),
             "final": valid_run(fresh, reals)}
 
 

@@ -43,13 +43,17 @@ def as_loader_answers(events: list, log_status_at: int, ours: list | None = None
     libraries' handle_py_exception reads the slave's log queue with the exception still set,
     which loses it ("unknown error") when the slave logged before raising; the loader keeps it."""
     out = []
+    raised = False
     for i, e in enumerate(events):
         mine = ours[i] if ours is not None and i < len(ours) else None
         if (e[0] == "log" and mine is not None and mine[0] == "log" and e[-1].endswith("\nunknown error")
                 and mine[-1].split("\n")[0] == e[-1].split("\n")[0]):
             e = [*e[:-1], mine[-1]]
-        if e[0] == "stepFlags":  # pythonfmu3 never writes eventHandlingNeeded, earlyReturn: false here
-            e = [e[0], [False, e[1][1], False], e[2]]
+        if e[0] == "step":
+            raised = e[1] == 4
+        if e[0] == "stepFlags":  # pythonfmu3 never writes eventHandlingNeeded, earlyReturn (nor, when the
+            # step raised, terminateSimulation): the loader writes false
+            e = [e[0], [False, e[1][1] and not raised, False], e[2]]
         e = list(e)
         if e[0] == "log":
             e[log_status_at] = _AS_ERROR.get(e[log_status_at], e[log_status_at])

@@ -31,8 +31,13 @@ def fuzz(fmu: Path, seed: int, calls: int, tmp_path: Path) -> dict:
     return json.loads(line[len("RESULT "):])
 
 
+FMI2_EXPORTS = 34
+"""fmi2GetTypesPlatform ... fmi2GetStringStatus: every function an FMI 2.0 FMU exports."""
+
+
 def check(result: dict, fmu: Path, seed: int) -> None:
     assert result["refused"] > result["calls"] // 4, "the random calls should hit many refusals"
+    assert len(result["called"]) == FMI2_EXPORTS, result["called"]  # every exported function
     assert result["changed"] == [], (fmu.name, seed, result["changed"][:5])
     assert result["final"] == result["reference"], (fmu.name, seed)
 

@@ -59,15 +59,16 @@ def python_imports(data: bytes, tmp_path: Path) -> list[str]:
 
 
 @pytest.mark.parametrize("comp", list(ALL_FMUS))
-def test_every_fmu_has_the_loader_in_front_of_pythonfmus_binary(built, comp, tmp_path):
+def test_every_fmu_has_the_loader_in_place_of_pythonfmus_binary(built, comp, tmp_path):
     loader = native_loader()
     assert loader.binary is not None and loader.note is None, loader.note
     files = entries(built.fmus[comp])
     model = ALL_FMUS[comp]
     assert files[f"binaries/linux64/{model}.so"] == loader.binary
     assert python_imports(loader.binary, tmp_path) == []  # no Python symbol linked into the loader
-    assert is_pythonfmu_binary(files[f"binaries/linux64/{REAL_BINARY}"])
-    assert len(python_imports(files[f"binaries/linux64/{REAL_BINARY}"], tmp_path)) > 40
+    # PythonFMU's binary is neither shipped nor loaded: the loader serves every call
+    assert [n for n in files if n.startswith("binaries/linux64/")] == [f"binaries/linux64/{model}.so"]
+    assert not any(is_pythonfmu_binary(files[n]) for n in files if n.startswith("binaries/linux64/"))
     assert f"binaries/win64/{model}.dll" in files  # the win64 loader, or PythonFMU's DLL without mingw
     with zipfile.ZipFile(built.fmus[comp]) as zf:
         assert zf.getinfo(f"binaries/linux64/{model}.so").external_attr >> 16 == 0o755
@@ -77,8 +78,9 @@ def test_the_container_embeds_the_wrapped_inner_fmus(built):
     box = entries(built.container)
     for comp, model in FMUS.items():
         inner = entries(built.fmus[comp])
-        for name in (f"binaries/linux64/{model}.so", f"binaries/linux64/{REAL_BINARY}"):
-            assert box[f"resources/{model}/{name}"] == inner[name], (model, name)
+        name = f"binaries/linux64/{model}.so"
+        assert box[f"resources/{model}/{name}"] == inner[name], (model, name)
+        assert f"resources/{model}/binaries/linux64/{REAL_BINARY}" not in box
 
 
 def test_the_loader_is_reproducible_and_exports_only_the_fmi_functions(tmp_path):
@@ -96,7 +98,8 @@ def test_the_loader_is_reproducible_and_exports_only_the_fmi_functions(tmp_path)
                              check=True).stdout
     defined = {line.split()[7] for line in symbols.splitlines()
                if len(line.split()) >= 8 and line.split()[4] == "GLOBAL" and line.split()[6] != "UND"}
-    assert defined == FMI2_FUNCTIONS | {"finalizePythonInterpreter", "qfmuProbe", "qfmuDirectCalls"}
+    assert defined == FMI2_FUNCTIONS | {"finalizePythonInterpreter", "qfmuProbe", "qfmuDirectCalls",
+                                        "qfmuThreadStates"}
     # no path of this machine in it: the building interpreter is named in python.cfg only
     assert b"/root" not in again.binary and sys.base_prefix.encode() not in again.binary
     assert str(ROOT).encode() not in again.binary
@@ -132,8 +135,6 @@ def test_a_build_without_a_compiler_succeeds_with_one_note(built, tmp_path, how)
     files = entries(plant)
     assert is_pythonfmu_binary(files["binaries/linux64/QuadrotorPlant.so"])  # PythonFMU's, as before
     assert f"binaries/linux64/{REAL_BINARY}" not in files
-    assert files["binaries/linux64/QuadrotorPlant.so"] == entries(built.fmus["plant"])[
-        f"binaries/linux64/{REAL_BINARY}"]
     # and it runs, in a Python host, exactly as the wrapped one
     inputs = {"Omega1": 360.0, "Omega3": 350.0}
     plain = simulate_open_loop(plant, lambda t: inputs, 0.05, 1e-3)
@@ -147,21 +148,20 @@ def mapped(folder: Path) -> set[Path]:
             and p.split(maxsplit=5)[5].startswith(str(folder))}
 
 
-def test_the_release_workarounds_reach_pythonfmus_binary_through_the_loader(built, tmp_path):
-    """guard_fmpy_unload (conftest) and release_pythonfmu_libraries find
-    finalizePythonInterpreter on the loader, which forwards it; both keep the libraries loaded."""
+def test_the_loader_stays_loaded_and_the_release_workarounds_find_nothing_to_do(built, tmp_path):
+    """fmpy.simulate_fmu dlcloses the library it loaded: the loader pins itself (its code runs
+    Python objects and thread-exit callbacks), so it stays mapped; release_pythonfmu_libraries
+    finds finalizePythonInterpreter on it (a no-op now) and no PythonFMU binary beside it."""
     folder = Path(extract(str(built.fmus["wind"]), unzipdir=str(tmp_path / "wind"))).resolve()
     lib = folder / "binaries" / "linux64"
     md = read_model_description(str(folder))
-    # fmpy.simulate_fmu dlcloses the library it loaded, unless guard_fmpy_unload keeps it
     res = simulate_fmu(str(folder), stop_time=0.01, output_interval=1e-3, output=["wind_x"],
                        model_description=md)
     assert len(res) == 11
-    assert {lib / "Wind.so", lib / REAL_BINARY} <= mapped(folder)  # still loaded: guarded
+    assert lib / "Wind.so" in mapped(folder) and lib / REAL_BINARY not in mapped(folder)
     before = len(instance._pinned)
-    assert instance.release_pythonfmu_libraries() >= 2
-    released = {Path(p._name) for p in instance._pinned[before:]}
-    assert {lib / "Wind.so", lib / REAL_BINARY} <= released
+    instance.release_pythonfmu_libraries()
+    assert lib / "Wind.so" in {Path(p._name) for p in instance._pinned[before:]}
 
 
 def test_a_python_without_a_shared_libpython_builds_fmus_without_a_bundle(monkeypatch):
@@ -193,11 +193,11 @@ def _invalid_accesses(stderr: str) -> list[str]:
 @pytest.mark.parametrize("what", ["FMI 2.0", "FMI 3.0", "container"])
 def test_a_python_host_exits_without_touching_freed_memory(built3, what, tmp_path):
     """PythonFMU 0.7.0 and pythonfmu3 0.3.4 reset their PyState a second time at exit, after
-    their static destructor freed it: glibc then aborts at random ("corrupted double-linked
-    list", the host exits 134; most often with a container, whose inner FMUs each do it). The
-    loader releases it first (qfmu_finalize_at_exit). Under memcheck, ``fmpy simulate`` of the
-    plant, the FMI 3.0 plant and the flight's container then shows no invalid access in
-    PythonFMU's binary, FMPy's runtime or the loader, and exits 0."""
+    their static destructor freed it: glibc then aborted at random ("corrupted double-linked
+    list", the host exits 134; most often with a container, whose inner FMUs each did it). Their
+    binaries are no longer loaded (the loader serves every call), and the exit-time workaround
+    went with them. Under memcheck, ``fmpy simulate`` of the plant, the FMI 3.0 plant and the
+    flight's container shows no invalid access in FMPy's runtime or the loader, and exits 0."""
     fmu = {"FMI 2.0": built3.fmus["plant"], "FMI 3.0": built3.fmus3["plant"],
            "container": built3.systems["flight"][1]}[what]
     fmpy = str(Path(sys.executable).parent / "fmpy")

@@ -88,7 +88,7 @@ void qfmu_yield(void);
 /* One process-wide lock for the loader's one-time work. */
 void qfmu_lock(void);
 void qfmu_unlock(void);
-/* The lock of the instance registry (instances.h), held only for a look-up or an update. */
+/* The lock of the instance registry (registry.h), held only for a look-up or an update. */
 void qfmu_registry_lock(void);
 void qfmu_registry_unlock(void);
 
