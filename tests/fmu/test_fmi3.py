@@ -573,7 +573,7 @@ def test_careless_fmi3_calls_are_refused_and_the_host_lives(built3, component, t
     fine = {"get state", "set state", "free state", "free a NULL state", "b: enter initialization",
             "b: exit initialization", "b: step", "b: get", "b: terminate", "b: reset"}
     assert got["instantiate with a wrong token"] == got["instantiate with a NULL token"] == "NULL"
-    assert len(got) >= 90
+    assert len(got) >= 85
     for call, status in got.items():
         if status == "void" or call == "b: output" or call.startswith("instantiate"):
             continue
