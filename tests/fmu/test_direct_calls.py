@@ -103,7 +103,7 @@ def test_every_fmi3_call_pythonfmu3_serves_answers_what_it_answers(built3, tmp_p
     assert ours == theirs
     kinds = {(e[0], e[1]) for e in ours if len(e) == 2 and isinstance(e[1], int)}
     assert {("set", 3), ("get", 3), ("step", 3), ("step", 0), ("get", 0), ("serialize", 0),
-            ("deserialize", 0), ("setDeserialized", 0), ("getInt32", 3)} <= kinds
+            ("deserialize", 0), ("setDeserialized", 0), ("getInt32Float", 3)} <= kinds
     fatal = [e for e in ours if e[0] == "log" and "Fatal py exception" in e[3]]
     assert any("[setFloat64] PyObject_CallMethod" in e[3] for e in fatal)
     assert any("[getFloat64] PyObject_CallMethod" in e[3] for e in fatal)

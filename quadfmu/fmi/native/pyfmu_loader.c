@@ -330,17 +330,6 @@ EXPORT void fmi2FreeInstance(fmi2Component c)
     if (qfmu_none_live()) qfmu_slave_thread_done();
 }
 
-/* For a container in front of this FMU (qfmu_probe_inner): can it start?  1, or 0 with the
- * message fmi2Instantiate would log. */
-EXPORT int qfmuProbe(char* err, size_t n)
-{
-    qfmu_lock();
-    if (state == 0) load();
-    int ok = state == 1;
-    if (!ok && err && n) snprintf(err, n, "%s", failure);
-    qfmu_unlock();
-    return ok;
-}
 
 /* 1 for a live instance: its calls are served by the loader (quadfmu's master then calls the
  * set/get/step functions without releasing Python's GIL).  Kept for hosts that ask. */
@@ -589,6 +578,18 @@ EXPORT fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, f
 #undef DONE
 #undef NEED
 #endif
+
+/* For a container in front of this FMU (or of this container) (qfmu_probe_inner): can it start?  1, or 0 with the
+ * message fmi2Instantiate would log. */
+EXPORT int qfmuProbe(char* err, size_t n)
+{
+    qfmu_lock();
+    if (state == 0) load();
+    int ok = state == 1;
+    if (!ok && err && n) snprintf(err, n, "%s", failure);
+    qfmu_unlock();
+    return ok;
+}
 
 /* PythonFMU's binary exported it and quadfmu's hosts used to call it: nothing to finalize now
  * (Python started here lives until the process exits).  Kept so that old hosts still link. */

@@ -369,17 +369,6 @@ EXPORT void fmi3FreeInstance(fmi3Instance instance)
     if (qfmu_none_live()) qfmu_slave_thread_done();
 }
 
-/* For a container in front of this FMU (qfmu_probe_inner): can it start?  1, or 0 with the
- * message fmi3InstantiateCoSimulation would log. */
-EXPORT int qfmuProbe(char* err, size_t n)
-{
-    qfmu_lock();
-    if (state == 0) load();
-    int ok = state == 1;
-    if (!ok && err && n) snprintf(err, n, "%s", failure);
-    qfmu_unlock();
-    return ok;
-}
 
 EXPORT int qfmuDirectCalls(fmi3Instance instance)
 {
@@ -699,6 +688,18 @@ QFMU_NOT_OFFERED(QFMU_REFUSE)
 #undef DONE
 #undef NEED
 #endif
+
+/* For a container in front of this FMU (or of this container) (qfmu_probe_inner): can it start?  1, or 0 with the
+ * message fmi3InstantiateCoSimulation would log. */
+EXPORT int qfmuProbe(char* err, size_t n)
+{
+    qfmu_lock();
+    if (state == 0) load();
+    int ok = state == 1;
+    if (!ok && err && n) snprintf(err, n, "%s", failure);
+    qfmu_unlock();
+    return ok;
+}
 
 /* pythonfmu3's binary exported it and quadfmu's hosts used to call it: nothing to finalize now
  * (Python started here lives until the process exits).  Kept so that old hosts still link. */

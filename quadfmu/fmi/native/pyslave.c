@@ -305,7 +305,7 @@ static const char* const FINDER =
     "    best._qfmu_native_loader = True\n"
     "    return best\n";
 
-static PyObject* finder = NULL; /* the function, made once (with qfmu_lock held: the first call) */
+static PyObject* finder = NULL; /* the function, made once (the GIL held) */
 
 static PyObject* find_class(const char* resources, const char* base)
 {
@@ -316,7 +316,7 @@ static PyObject* find_class(const char* resources, const char* base)
         if (globals && builtins && P.dict_set(globals, "__builtins__", builtins) == 0)
             done = P.run(FINDER, 257 /* Py_file_input */, globals, globals, NULL);
         PyObject* f = done ? P.dict_get(globals, "find") : NULL;
-        if (f) {
+        if (f && !finder) { /* (running the code may have let another thread make it first) */
             P.incref(f);
             finder = f;
         }
