@@ -299,18 +299,11 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
         log_to_host(functions, instanceName, fmi2Error, "logStatusError", why);
         return NULL;
     }
-    qfmu_record* rec = (qfmu_record*)calloc(1, sizeof *rec);
-    size_t len = strlen(instanceName) + 1;
-    if (rec) rec->name = (char*)malloc(len);
-    if (rec) rec->host = calloc(1, sizeof(fmi2CallbackFunctions));
-    if (!rec || !rec->name || !rec->host) {
-        if (rec) qfmu_record_free(rec);
+    qfmu_record* rec = qfmu_record_new(instanceName, functions, sizeof *functions, loggingOn);
+    if (!rec) {
         log_to_host(functions, instanceName, fmi2Error, "logStatusError", "fmi2Instantiate: out of memory");
         return NULL;
     }
-    memcpy(rec->name, instanceName, len);
-    if (functions) *(fmi2CallbackFunctions*)rec->host = *functions;
-    rec->logging = loggingOn != 0;
     rec->last_time = NAN; /* PythonFMU's start */
     rec->slave = qfmu_slave_new(&NAMES, resources, instanceName, visible != 0, slave_log, rec);
     if (!rec->slave || !qfmu_reg_add(rec, NULL)) {
@@ -321,15 +314,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
     return rec;
 }
 
-EXPORT void fmi2FreeInstance(fmi2Component c)
-{
-    qfmu_record* rec = (qfmu_record*)qfmu_take_to_free(c);
-    if (!rec) return; /* unknown, freed already, or being freed by another thread: nothing to do */
-    for (void* s; (s = qfmu_pop_state(rec)) != NULL;) qfmu_slave_state_free(s);
-    qfmu_record_free(rec);
-    if (qfmu_none_live()) qfmu_slave_thread_done();
-}
-
+EXPORT void fmi2FreeInstance(fmi2Component c) { qfmu_free_instance(c); }
 
 /* 1 for a live instance: its calls are served by the loader (quadfmu's master then calls the
  * set/get/step functions without releasing Python's GIL).  Kept for hosts that ask. */
@@ -436,14 +421,7 @@ EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* s)
     NEED(rec, s && (*s == NULL || qfmu_reg_has_state(*s, rec))); /* an existing state is replaced */
     void* made = NULL;
     int r = qfmu_slave_get_state(rec->slave, &made);
-    if (r == fmi2OK && !qfmu_reg_add(made, rec)) {
-        qfmu_slave_state_free(made);
-        r = fmi2Error;
-    }
-    if (r == fmi2OK) {
-        if (*s && qfmu_reg_remove_state(*s, rec)) qfmu_slave_state_free(*s);
-        *s = made;
-    }
+    r = qfmu_state_made(rec, r, made, s);
     DONE(rec, r);
 }
 
@@ -485,14 +463,7 @@ EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], s
     NEED(rec, QFMU_ARRAY(b, n) && s && (*s == NULL || qfmu_reg_has_state(*s, rec)));
     void* made = NULL;
     int r = qfmu_slave_deserialize(rec->slave, b, n, &made);
-    if (r == fmi2OK && !qfmu_reg_add(made, rec)) {
-        qfmu_slave_state_free(made);
-        r = fmi2Error;
-    }
-    if (r == fmi2OK) {
-        if (*s && qfmu_reg_remove_state(*s, rec)) qfmu_slave_state_free(*s);
-        *s = made;
-    }
+    r = qfmu_state_made(rec, r, made, s);
     DONE(rec, r);
 }
 

@@ -335,20 +335,13 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation(
         log_to_host(logMessage, instanceEnvironment, instanceName, fmi3Error, "logStatusError", why);
         return NULL;
     }
-    qfmu_record* rec = (qfmu_record*)calloc(1, sizeof *rec);
-    size_t len = strlen(instanceName) + 1;
-    if (rec) rec->name = (char*)malloc(len);
-    if (rec) rec->host = calloc(1, sizeof(host3));
-    if (!rec || !rec->name || !rec->host) {
-        if (rec) qfmu_record_free(rec);
+    const host3 host = {logMessage, instanceEnvironment};
+    qfmu_record* rec = qfmu_record_new(instanceName, &host, sizeof host, loggingOn);
+    if (!rec) {
         log_to_host(logMessage, instanceEnvironment, instanceName, fmi3Error, "logStatusError",
                     "fmi3InstantiateCoSimulation: out of memory");
         return NULL;
     }
-    memcpy(rec->name, instanceName, len);
-    ((host3*)rec->host)->log = logMessage;
-    ((host3*)rec->host)->env = instanceEnvironment;
-    rec->logging = loggingOn != 0;
     rec->slave = qfmu_slave_new(&NAMES3, resources, instanceName, visible != 0, slave_log, rec);
     if (!rec->slave || !qfmu_reg_add(rec, NULL)) {
         if (rec->slave)
@@ -360,15 +353,7 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation(
     return rec;
 }
 
-EXPORT void fmi3FreeInstance(fmi3Instance instance)
-{
-    qfmu_record* rec = (qfmu_record*)qfmu_take_to_free(instance);
-    if (!rec) return; /* unknown, freed already, or being freed by another thread: nothing to do */
-    for (void* s; (s = qfmu_pop_state(rec)) != NULL;) qfmu_slave_state_free(s);
-    qfmu_record_free(rec);
-    if (qfmu_none_live()) qfmu_slave_thread_done();
-}
-
+EXPORT void fmi3FreeInstance(fmi3Instance instance) { qfmu_free_instance(instance); }
 
 EXPORT int qfmuDirectCalls(fmi3Instance instance)
 {
@@ -514,14 +499,7 @@ EXPORT fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState* FMUState)
     NEED(rec, rec->phase != QFMU_TERMINATED, "the instance is terminated (fmi3Reset it first)");
     void* made = NULL;
     int r = qfmu_slave_get_state(rec->slave, &made);
-    if (r == 0 && !qfmu_reg_add(made, rec)) {
-        qfmu_slave_state_free(made);
-        return refuse(rec, __func__, "out of memory");
-    }
-    if (r == 0) {
-        if (*FMUState && qfmu_reg_remove_state(*FMUState, rec)) qfmu_slave_state_free(*FMUState);
-        *FMUState = made;
-    }
+    r = qfmu_state_made(rec, r, made, FMUState);
     DONE(rec, r);
 }
 
@@ -571,14 +549,7 @@ EXPORT fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte 
     NEED(rec, *FMUState == NULL || qfmu_reg_has_state(*FMUState, rec), "*FMUState is not a state of this instance");
     void* made = NULL;
     int r = qfmu_slave_deserialize(rec->slave, (const char*)serializedState, size, &made);
-    if (r == 0 && !qfmu_reg_add(made, rec)) {
-        qfmu_slave_state_free(made);
-        return refuse(rec, __func__, "out of memory");
-    }
-    if (r == 0) {
-        if (*FMUState && qfmu_reg_remove_state(*FMUState, rec)) qfmu_slave_state_free(*FMUState);
-        *FMUState = made;
-    }
+    r = qfmu_state_made(rec, r, made, FMUState);
     DONE(rec, r);
 }
 

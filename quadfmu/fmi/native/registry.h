@@ -176,6 +176,54 @@ static inline void qfmu_record_free(qfmu_record* rec)
     free(rec);
 }
 
+/* A new record: the instance's name, a copy of host_size bytes of the host's callbacks (host
+ * may be NULL: zeros), the logger on or off; NULL when out of memory. */
+static inline qfmu_record* qfmu_record_new(const char* name, const void* host, size_t host_size, int logging)
+{
+    qfmu_record* rec = (qfmu_record*)calloc(1, sizeof *rec);
+    size_t len = strlen(name) + 1;
+    if (rec) rec->name = (char*)malloc(len);
+    if (rec) rec->host = calloc(1, host_size);
+    if (!rec || !rec->name || !rec->host) {
+        if (rec) {
+            free(rec->name);
+            free(rec->host);
+            free(rec);
+        }
+        return NULL;
+    }
+    memcpy(rec->name, name, len);
+    if (host) memcpy(rec->host, host, host_size);
+    rec->logging = logging != 0;
+    return rec;
+}
+
+/* Both versions' free: the instance taken out once no call is in flight, its states and its
+ * slave dropped; nothing for an instance that is not live or is being freed by another thread. */
+static inline void qfmu_free_instance(void* c)
+{
+    qfmu_record* rec = (qfmu_record*)qfmu_take_to_free(c);
+    if (!rec) return;
+    for (void* s; (s = qfmu_pop_state(rec)) != NULL;) qfmu_slave_state_free(s);
+    qfmu_record_free(rec);
+    if (qfmu_none_live()) qfmu_slave_thread_done();
+}
+
+/* After a get or deserialize of an FMU state that answered r: the new state made registered to
+ * rec and put in *slot (the state it replaces freed).  Returns r, or 3 (Error) when out of
+ * memory (then made is dropped and *slot is left alone). */
+static inline int qfmu_state_made(qfmu_record* rec, int r, void* made, void** slot)
+{
+    if (r != 0) return r;
+    if (!qfmu_reg_add(made, rec)) {
+        qfmu_slave_state_free(made);
+        return 3;
+    }
+    if (*slot && qfmu_reg_remove_state(*slot, rec)) qfmu_slave_state_free(*slot);
+    *slot = made;
+    return 0;
+}
+
 /* The library logger's settings, as fmiXSetDebugLogging gives them; 0 when out of memory (then
  * nothing is changed: the filter stays what it was). */
 static inline int qfmu_set_categories(qfmu_record* rec, int on, size_t n, const char* const* cat)
