@@ -5,7 +5,8 @@
 The code of ``--base`` (default: the commit before the loader served every call, issue 26) is
 unpacked with ``git archive`` into a temporary folder (:func:`bench_system.unpack`); each tree
 builds its own FMUs (no standalone interpreter, no containers) with the running interpreter,
-and is measured in fresh processes, the trees in turn, ``--repeat`` times (the best kept):
+and is measured in fresh processes, the trees in turn (the order alternating), ``--repeat``
+times (the best kept):
 
 * memory per instantiate/free cycle in a C host (``benchmarks/cycle_host.c``: 100 warm-up
   cycles, then ``--cycles``; the growth of the resident set over them), the Wind FMU in FMI 2.0
@@ -99,7 +100,8 @@ def figures(host: Path, version: str, folder: Path, md, cycles: int) -> dict[str
                            str(cycles)],
                           env=CLEAN, capture_output=True, text=True, timeout=1800)
     if proc.returncode != 0:
-        return {"error": proc.returncode}
+        print(f"cycle_host {version} {folder.name}: exit {proc.returncode}: {proc.stderr[-500:]}")
+        return {}
     return {k: float(v) for k, v in (line.split() for line in proc.stdout.splitlines())}
 
 
@@ -129,17 +131,20 @@ def main() -> None:
         built = {name: child(tree, _BUILD, str(work / f"build_{name}")) for name, tree in trees.items()}
         results: dict[str, dict] = {name: {} for name in trees}
         specs: dict[str, list[str]] = {}
+        cycled: dict[str, dict] = {}
         for name, b in built.items():
-            w2 = unzipped(b["fmus"]["wind"], work / f"w2_{name}")
-            w3 = unzipped(b["wind3"], work / f"w3_{name}")
+            cycled[name] = {"fmi2": ("2", unzipped(b["fmus"]["wind"], work / f"w2_{name}")),
+                            "fmi3": ("3", unzipped(b["wind3"], work / f"w3_{name}"))}
             specs[name] = []
             for comp in ("plant", "controller", "wind"):
                 folder, md = unzipped(b["fmus"][comp], work / f"{comp}_{name}")
                 outs = [str(v.valueReference) for v in md.modelVariables if v.causality == "output"
                         and v.type == "Real"]
                 specs[name].append(f"{folder},{md.coSimulation.modelIdentifier},{md.guid},{':'.join(outs)}")
-            for _ in range(args.repeat):
-                for key, (version, (folder, md)) in {"fmi2": ("2", w2), "fmi3": ("3", w3)}.items():
+        for r in range(args.repeat):  # the trees in turn, the order alternating: a passing load hits both
+            for name in (("old", "new") if r % 2 == 0 else ("new", "old")):
+                b = built[name]
+                for key, (version, (folder, md)) in cycled[name].items():
                     got = figures(cycle_host, version, folder, md, args.cycles)
                     best = results[name].setdefault(key, got)
                     for k, v in got.items():

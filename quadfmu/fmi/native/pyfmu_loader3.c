@@ -388,8 +388,8 @@ static fmi3Status refuse(qfmu_record* rec, const char* call, const char* fmt, ..
     do {                                                                                                   \
         NEED(rec, QFMU_ARRAY(vr, nvr), "valueReferences is NULL; nothing was changed");                   \
         NEED(rec, QFMU_ARRAY(v, nv), "values is NULL; nothing was changed");                              \
-        NEED(rec, (nvr) == (nv), "nValues %zu is not nValueReferences %zu (every variable of this FMU is a " \
-             "scalar); nothing was changed", (size_t)(nv), (size_t)(nvr));                                 \
+        NEED(rec, (nvr) == (nv), "nValues %lu is not nValueReferences %lu (every variable of this FMU is a " \
+             "scalar); nothing was changed", (unsigned long)(nv), (unsigned long)(nvr));                   \
     } while (0)
 
 EXPORT fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
@@ -397,7 +397,7 @@ EXPORT fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean logging
 {
     TAKE(instance, rec);
     NEED(rec, QFMU_ARRAY(categories, nCategories), "categories is NULL");
-    for (size_t i = 0; i < nCategories; ++i) NEED(rec, categories[i], "category %zu is NULL", i);
+    for (size_t i = 0; i < nCategories; ++i) NEED(rec, categories[i], "category %lu is NULL", (unsigned long)i);
     NEED(rec, qfmu_set_categories(rec, loggingOn, nCategories, categories),
          "out of memory; the logger's settings are unchanged");
     DONE(rec, fmi3OK);
@@ -460,7 +460,8 @@ EXPORT fmi3Status fmi3EnterStepMode(fmi3Instance instance)
         TAKE(instance, rec);                                                                                   \
         NEED_ARRAYS(rec, valueReferences, nValueReferences, values, nValues);                                  \
         for (size_t i = 0; KIND == QFMU_STRING && i < nValues; ++i)                                            \
-            NEED(rec, *(const void* const*)(const void*)&values[i], "value %zu is NULL; nothing was changed", i); \
+            NEED(rec, *(const void* const*)(const void*)&values[i], "value %lu is NULL; nothing was changed", \
+                 (unsigned long)i);                                                                    \
         DONE(rec, qfmu_slave_set(rec->slave, KIND, valueReferences, nValueReferences, (const void*)values, nValues)); \
     }
 QFMU_SERVED_TYPE(Float64, fmi3Float64, QFMU_REAL)

@@ -46,6 +46,7 @@ typedef struct {
     int dying;     /* an instance being freed: every take refuses it */
 } qfmu_entry;
 
+static __thread unsigned qfmu_calls_here = 0; /* calls in flight on this thread (a logger's callback may free) */
 static qfmu_entry* qfmu_reg = NULL;
 static size_t qfmu_reg_n = 0, qfmu_reg_cap = 0;
 static size_t qfmu_live = 0; /* records registered */
@@ -106,7 +107,7 @@ static inline void* qfmu_take(void* c)
     qfmu_registry_lock();
     long i = c ? qfmu_reg_find(c, NULL) : -1;
     if (i >= 0 && qfmu_reg[i].dying) i = -1;
-    if (i >= 0) ++qfmu_reg[i].busy;
+    if (i >= 0) ++qfmu_reg[i].busy, ++qfmu_calls_here;
     qfmu_registry_unlock();
     return i >= 0 ? c : NULL;
 }
@@ -115,17 +116,21 @@ static inline void qfmu_give(void* c)
 {
     qfmu_registry_lock();
     long i = qfmu_reg_find(c, NULL);
-    if (i >= 0 && qfmu_reg[i].busy) --qfmu_reg[i].busy;
+    if (i >= 0 && qfmu_reg[i].busy) --qfmu_reg[i].busy, --qfmu_calls_here;
     qfmu_registry_unlock();
 }
 
 /* For a free: the instance c, taken out of the registry once no call is in flight on it (its
- * states stay, for qfmu_pop_state); NULL if c is not live or another thread is freeing it. */
+ * states stay, for qfmu_pop_state); NULL if c is not live, another thread is freeing it, or the
+ * free comes from inside a call on this thread (a host's logger callback freeing the instance
+ * that logs: it stays live, and a later free from outside frees it). */
 static inline void* qfmu_take_to_free(void* c)
 {
     qfmu_registry_lock();
     long i = c ? qfmu_reg_find(c, NULL) : -1;
     if (i >= 0 && qfmu_reg[i].dying) i = -1;
+    /* a free from inside a call on this thread (a logger's callback) would wait for itself: refused */
+    if (i >= 0 && qfmu_reg[i].busy && qfmu_calls_here) i = -1;
     if (i >= 0) qfmu_reg[i].dying = 1;
     qfmu_registry_unlock();
     if (i < 0) return NULL;
