@@ -22,7 +22,6 @@ from quadfmu.fmi.loader import (
     CONTAINER_RUNTIME_WIN64,
     MINGW,
     PLATFORM3_WIN64,
-    REAL_BINARY3_WIN64,
     REAL_BINARY_WIN64,
     compile_loader3_win64,
     compile_loader_win64,
@@ -91,7 +90,7 @@ def pe_imports_and_exports(data: bytes, tmp_path: Path) -> tuple[list[str], set[
 
 @needs_mingw
 @pytest.mark.parametrize("comp", list(ALL_FMUS))
-def test_every_fmu_has_the_win64_loader_in_front_of_pythonfmus_dll(built, comp, tmp_path):
+def test_every_fmu_has_the_win64_loader_in_place_of_pythonfmus_dll(built, comp, tmp_path):
     loader = native_loader_win64()
     assert loader.binary is not None and loader.note is None, loader.note
     files = entries(built.fmus[comp])
@@ -99,9 +98,8 @@ def test_every_fmu_has_the_win64_loader_in_front_of_pythonfmus_dll(built, comp, 
     assert files[f"binaries/win64/{model}.dll"] == loader.binary
     # no Python import in the loader (its direct calls look theirs up at run time, pyslave.c)
     assert not any("python" in d.lower() for d in pe_imports_and_exports(loader.binary, tmp_path)[0])
-    assert is_pythonfmu_dll(files[f"binaries/win64/{REAL_BINARY_WIN64}"])
-    assert sorted(n for n in files if n.startswith("binaries/win64/")) == sorted(
-        [f"binaries/win64/{model}.dll", f"binaries/win64/{REAL_BINARY_WIN64}"])
+    # PythonFMU's DLL is not shipped: the loader serves every call (pyslave.c)
+    assert sorted(n for n in files if n.startswith("binaries/win64/")) == [f"binaries/win64/{model}.dll"]
 
 
 @needs_mingw
@@ -114,8 +112,9 @@ def test_the_container_embeds_the_inner_fmus_win64_loaders_behind_its_own(built)
     assert container_loader_win64().binary != native_loader_win64().binary
     for comp, model in FMUS.items():
         inner = entries(built.fmus[comp])
-        for name in (f"binaries/win64/{model}.dll", f"binaries/win64/{REAL_BINARY_WIN64}"):
-            assert box[f"resources/{model}/{name}"] == inner[name], (model, name)
+        name = f"binaries/win64/{model}.dll"
+        assert box[f"resources/{model}/{name}"] == inner[name], (model, name)
+        assert f"resources/{model}/binaries/win64/{REAL_BINARY_WIN64}" not in box
 
 
 @needs_mingw
@@ -137,7 +136,8 @@ def test_the_win64_loader_is_reproducible_and_exports_only_the_fmi_functions(tmp
     table = dump.split("[Ordinal/Name Pointer] Table", 1)[1].split("\n\n", 1)[0]
     exported = {line.split("]")[-1].strip() for line in table.splitlines() if line.strip().startswith("[")}
     # qfmuProbe: for a container; qfmuDirectCalls: for a host that keeps the GIL (quadfmu's master)
-    assert exported == FMI2_CS | {"finalizePythonInterpreter", "qfmuProbe", "qfmuDirectCalls"}
+    assert exported == FMI2_CS | {"finalizePythonInterpreter", "qfmuProbe", "qfmuDirectCalls",
+                                  "qfmuThreadStates"}
 
 
 def test_without_mingw_the_build_says_so_in_one_line_and_ships_pythonfmus_dll(built, tmp_path):
@@ -163,13 +163,11 @@ def test_without_mingw_the_build_says_so_in_one_line_and_ships_pythonfmus_dll(bu
     assert "PythonFMU's DLL" in win64[0] and "python3.dll" in win64[0] and "docs/interop.md" in win64[0]
     if cc:
         assert notes == win64, proc.stdout  # the Linux loader was built: its note is not there
-    for comp, model in ALL_FMUS.items():
+    for model in ALL_FMUS.values():
         files = entries(tmp_path / "fmus" / f"{model}.fmu")
         assert f"binaries/win64/{REAL_BINARY_WIN64}" not in files
         dll = files[f"binaries/win64/{model}.dll"]
         assert is_pythonfmu_dll(dll)  # PythonFMU's, as before the win64 loader existed
-        if shutil.which(MINGW):
-            assert dll == entries(built.fmus[comp])[f"binaries/win64/{REAL_BINARY_WIN64}"]
 
 
 def test_no_fmu_carries_a_macos_binary(built):
@@ -188,7 +186,7 @@ def test_no_fmu_carries_a_macos_binary(built):
 
 @needs_mingw
 @pytest.mark.parametrize("comp", list(ALL_FMUS))
-def test_every_fmi3_fmu_has_the_win64_loader_in_front_of_pythonfmu3s_dll(built3, comp, tmp_path):
+def test_every_fmi3_fmu_has_the_win64_loader_in_place_of_pythonfmu3s_dll(built3, comp, tmp_path):
     loader = native_loader3_win64()
     assert loader.binary is not None and loader.note is None, loader.note
     files = entries(built3.fmus3[comp])
@@ -196,13 +194,8 @@ def test_every_fmi3_fmu_has_the_win64_loader_in_front_of_pythonfmu3s_dll(built3,
     folder = f"binaries/{PLATFORM3_WIN64}"
     assert files[f"{folder}/{model}.dll"] == loader.binary
     assert not any("python" in d.lower() for d in pe_imports_and_exports(loader.binary, tmp_path)[0])
-    assert is_pythonfmu_dll(files[f"{folder}/{REAL_BINARY3_WIN64}"])
-    assert sorted(n for n in files if n.startswith(f"{folder}/")) == sorted(
-        [f"{folder}/{model}.dll", f"{folder}/{REAL_BINARY3_WIN64}"])
-    # not the FMI 2.0 loader, nor PythonFMU's DLL: pythonfmu3's (its types are fmi3's)
-    assert loader.binary != native_loader_win64().binary
-    fmi2 = entries(built3.fmus[comp])[f"binaries/win64/{REAL_BINARY_WIN64}"]
-    assert files[f"{folder}/{REAL_BINARY3_WIN64}"] != fmi2
+    assert sorted(n for n in files if n.startswith(f"{folder}/")) == [f"{folder}/{model}.dll"]
+    assert loader.binary != native_loader_win64().binary  # not the FMI 2.0 loader: its types are fmi3's
 
 
 @needs_mingw
@@ -215,13 +208,17 @@ def test_the_fmi3_win64_loader_is_reproducible_and_exports_what_pythonfmu3s_dll_
         assert path.encode() not in binary, path
     imports, exported = pe_imports_and_exports(binary, tmp_path)
     assert imports == ["ADVAPI32.dll", "KERNEL32.dll", "msvcrt.dll"]  # system DLLs only
-    real = entries(built3.fmus3["plant"])[f"binaries/{PLATFORM3_WIN64}/{REAL_BINARY3_WIN64}"]
+    from quadfmu.fmi.packaging import installed_package
+
+    real = (installed_package("pythonfmu3") / "resources" / "binaries" / PLATFORM3_WIN64
+            / "pythonfmu-export.dll").read_bytes()  # not shipped: what the loader stands in for
     real_imports, real_exported = pe_imports_and_exports(real, tmp_path)
     assert "python3.dll" in real_imports  # why pythonfmu3's DLL alone loads only beside a Python
     fmi3 = {name for name in real_exported if name.startswith("fmi3")}
     assert len(fmi3) == 75  # every function of FMI 3.0 (fmi3FunctionTypes.h)
     # qfmuProbe: for a container; qfmuDirectCalls: for a host that keeps the GIL (quadfmu's master)
-    assert exported == fmi3 | {"finalizePythonInterpreter", "qfmuProbe", "qfmuDirectCalls"}
+    assert exported == fmi3 | {"finalizePythonInterpreter", "qfmuProbe", "qfmuDirectCalls",
+                               "qfmuThreadStates"}
 
 
 @needs_mingw
