@@ -224,6 +224,8 @@ void* qfmu_thread_slot_get(void)
 
 void qfmu_yield(void) { sched_yield(); }
 
+unsigned long qfmu_thread_id(void) { return (unsigned long)pthread_self(); }
+
 void qfmu_pin_self(void)
 {
     Dl_info dli;

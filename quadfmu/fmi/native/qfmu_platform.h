@@ -82,6 +82,8 @@ void* qfmu_thread_slot_get(void);
 /* Keep this loader mapped until the process exits, whoever unloads it (FMPy does at each free):
  * Python objects, thread-exit callbacks and a running interpreter refer to its code. */
 void qfmu_pin_self(void);
+/* The calling thread's identity (pthread_self, GetCurrentThreadId). */
+unsigned long qfmu_thread_id(void);
 /* Let other threads run (a free waiting for a call in flight on the same instance). */
 void qfmu_yield(void);
 

@@ -437,6 +437,8 @@ void* qfmu_thread_slot_get(void)
 
 void qfmu_yield(void) { SwitchToThread(); }
 
+unsigned long qfmu_thread_id(void) { return (unsigned long)GetCurrentThreadId(); }
+
 void qfmu_pin_self(void)
 {
     HMODULE self;

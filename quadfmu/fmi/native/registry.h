@@ -43,10 +43,10 @@ typedef struct {
     void* p;       /* an instance (a record, or the container runtime's), or a state */
     void* owner;   /* NULL for an instance; its instance for a state */
     unsigned busy; /* an instance's calls in flight */
+    unsigned long caller; /* the thread that made the last of them (qfmu_thread_id) */
     int dying;     /* an instance being freed: every take refuses it */
 } qfmu_entry;
 
-static __thread unsigned qfmu_calls_here = 0; /* calls in flight on this thread (a logger's callback may free) */
 static qfmu_entry* qfmu_reg = NULL;
 static size_t qfmu_reg_n = 0, qfmu_reg_cap = 0;
 static size_t qfmu_live = 0; /* records registered */
@@ -74,7 +74,7 @@ static inline int qfmu_reg_add(void* p, void* owner)
             }
         }
         if (ok) {
-            qfmu_reg[qfmu_reg_n++] = (qfmu_entry){p, owner, 0, 0};
+            qfmu_reg[qfmu_reg_n++] = (qfmu_entry){p, owner, 0, 0, 0};
             if (!owner) ++qfmu_live;
         }
     }
@@ -107,7 +107,7 @@ static inline void* qfmu_take(void* c)
     qfmu_registry_lock();
     long i = c ? qfmu_reg_find(c, NULL) : -1;
     if (i >= 0 && qfmu_reg[i].dying) i = -1;
-    if (i >= 0) ++qfmu_reg[i].busy, ++qfmu_calls_here;
+    if (i >= 0) ++qfmu_reg[i].busy, qfmu_reg[i].caller = qfmu_thread_id();
     qfmu_registry_unlock();
     return i >= 0 ? c : NULL;
 }
@@ -116,7 +116,7 @@ static inline void qfmu_give(void* c)
 {
     qfmu_registry_lock();
     long i = qfmu_reg_find(c, NULL);
-    if (i >= 0 && qfmu_reg[i].busy) --qfmu_reg[i].busy, --qfmu_calls_here;
+    if (i >= 0 && qfmu_reg[i].busy) --qfmu_reg[i].busy;
     qfmu_registry_unlock();
 }
 
@@ -130,7 +130,7 @@ static inline void* qfmu_take_to_free(void* c)
     long i = c ? qfmu_reg_find(c, NULL) : -1;
     if (i >= 0 && qfmu_reg[i].dying) i = -1;
     /* a free from inside a call on this thread (a logger's callback) would wait for itself: refused */
-    if (i >= 0 && qfmu_reg[i].busy && qfmu_calls_here) i = -1;
+    if (i >= 0 && qfmu_reg[i].busy && qfmu_reg[i].caller == qfmu_thread_id()) i = -1;
     if (i >= 0) qfmu_reg[i].dying = 1;
     qfmu_registry_unlock();
     if (i < 0) return NULL;
