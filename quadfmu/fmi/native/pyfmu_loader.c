@@ -305,10 +305,10 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
         return NULL;
     }
     rec->last_time = NAN; /* PythonFMU's start */
-    rec->slave = qfmu_slave_new(&NAMES, resources, instanceName, visible != 0, slave_log, rec);
-    if (!rec->slave || !qfmu_reg_add(rec, NULL)) {
-        if (rec->slave) log_to_host(functions, instanceName, fmi2Error, "logStatusError", "fmi2Instantiate: out of memory");
-        qfmu_record_free(rec);
+    int out_of_memory;
+    if (!qfmu_record_serve(rec, &NAMES, resources, visible, slave_log, &out_of_memory)) {
+        if (out_of_memory)
+            log_to_host(functions, instanceName, fmi2Error, "logStatusError", "fmi2Instantiate: out of memory");
         return NULL;
     }
     return rec;
@@ -316,18 +316,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
 
 EXPORT void fmi2FreeInstance(fmi2Component c) { qfmu_free_instance(c); }
 
-/* 1 for a live instance: its calls are served by the loader (quadfmu's master then calls the
- * set/get/step functions without releasing Python's GIL).  Kept for hosts that ask. */
-EXPORT int qfmuDirectCalls(fmi2Component c)
-{
-    if (!qfmu_take(c)) return 0;
-    qfmu_give(c);
-    return 1;
-}
-
-/* How many Python thread states the loader made for threads Python did not know (one per
- * such thread, kept while it lives: pyslave.h); for tests and benchmarks. */
-EXPORT unsigned long qfmuThreadStates(void) { return qfmu_slave_thread_states(); }
+QFMU_OWN_EXPORTS
 
 /* ---- the calls: each takes the instance for its length -------------------------------------- */
 #define TAKE(c, rec) qfmu_record* rec = (qfmu_record*)qfmu_take(c); if (!rec) return fmi2Error

@@ -342,12 +342,11 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation(
                     "fmi3InstantiateCoSimulation: out of memory");
         return NULL;
     }
-    rec->slave = qfmu_slave_new(&NAMES3, resources, instanceName, visible != 0, slave_log, rec);
-    if (!rec->slave || !qfmu_reg_add(rec, NULL)) {
-        if (rec->slave)
+    int out_of_memory;
+    if (!qfmu_record_serve(rec, &NAMES3, resources, visible, slave_log, &out_of_memory)) {
+        if (out_of_memory)
             log_to_host(logMessage, instanceEnvironment, instanceName, fmi3Error, "logStatusError",
                         "fmi3InstantiateCoSimulation: out of memory");
-        qfmu_record_free(rec);
         return NULL;
     }
     return rec;
@@ -355,16 +354,7 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation(
 
 EXPORT void fmi3FreeInstance(fmi3Instance instance) { qfmu_free_instance(instance); }
 
-EXPORT int qfmuDirectCalls(fmi3Instance instance)
-{
-    if (!qfmu_take(instance)) return 0;
-    qfmu_give(instance);
-    return 1;
-}
-
-/* How many Python thread states the loader made for threads Python did not know (one per
- * such thread, kept while it lives: pyslave.h); for tests and benchmarks. */
-EXPORT unsigned long qfmuThreadStates(void) { return qfmu_slave_thread_states(); }
+QFMU_OWN_EXPORTS
 
 /* ---- the calls: each takes the instance for its length -------------------------------------- */
 #define TAKE(c, rec) qfmu_record* rec = (qfmu_record*)qfmu_take(c); if (!rec) return fmi3Error

@@ -203,6 +203,32 @@ static inline qfmu_record* qfmu_record_new(const char* name, const void* host, s
     return rec;
 }
 
+/* The record's Python slave made (pyslave.h) and the record registered: rec, or NULL with rec
+ * freed (*out_of_memory set when the slave was made but the registry could not grow; a failed
+ * slave logged its reason already). */
+static inline qfmu_record* qfmu_record_serve(qfmu_record* rec, const qfmu_slave_names* names, const char* resources,
+                                             int visible, qfmu_slave_logger log, int* out_of_memory)
+{
+    rec->slave = qfmu_slave_new(names, resources, rec->name, visible != 0, log, rec);
+    *out_of_memory = rec->slave != NULL;
+    if (rec->slave && qfmu_reg_add(rec, NULL)) return rec;
+    qfmu_record_free(rec);
+    return NULL;
+}
+
+/* The loader's own exports (not FMI), the same in both front ends: whether an instance is live
+ * and served here (quadfmu's master then calls its set/get/step functions without releasing
+ * Python's GIL), and how many Python thread states the loader made for threads Python did not
+ * know (one per such thread, kept while it lives: pyslave.h; for tests and benchmarks). */
+#define QFMU_OWN_EXPORTS                                                                            \
+    QFMU_EXPORT int qfmuDirectCalls(void* c)                                                        \
+    {                                                                                               \
+        if (!qfmu_take(c)) return 0;                                                                \
+        qfmu_give(c);                                                                               \
+        return 1;                                                                                   \
+    }                                                                                               \
+    QFMU_EXPORT unsigned long qfmuThreadStates(void) { return qfmu_slave_thread_states(); }
+
 /* Both versions' free: the instance taken out once no call is in flight, its states and its
  * slave dropped; nothing for an instance that is not live or is being freed by another thread. */
 static inline void qfmu_free_instance(void* c)
