@@ -342,9 +342,11 @@ def test_a_bad_parameter_reaches_the_logger_by_name(fmus, component, params, nam
     errors = [m for m in _own(name) if m.status == "error"]
     assert errors and named in errors[0].text and errors[0].category == "logStatusError"
     assert errors[0].text.startswith(f"{name}: bad parameter: ")
-    fatal = [m for m in _own(name) if m.status == "fatal"]  # PythonFMU still logs its echo as fatal
-    assert fatal and fatal[0].category == "" and "[exitInitializationMode]" in fatal[0].text
-    assert _own(name).index(errors[0]) < _own(name).index(fatal[0])  # the named one comes first
+    # PythonFMU's echo of the exception, logged with the status returned (PythonFMU: fatal)
+    echo = [m for m in errors if m.text.startswith("Fatal py exception encountered: ")]
+    assert echo and echo[0].category == "" and "[exitInitializationMode]" in echo[0].text
+    assert not [m for m in _own(name) if m.status == "fatal"]
+    assert _own(name).index(errors[0]) < _own(name).index(echo[0])  # the named one comes first
 
 
 def test_a_non_finite_input_reaches_the_logger_by_name(fmus):
@@ -354,7 +356,8 @@ def test_a_non_finite_input_reaches_the_logger_by_name(fmus):
     with pytest.raises(FMICallException, match="fmi2DoStep"):
         slave.doStep(0.0, H)
     u.free(slave)
-    errors = [m for m in _own("plant_nan") if m.status == "error"]
+    errors = [m for m in _own("plant_nan") if m.status == "error"
+              and not m.text.startswith("Fatal py exception encountered: ")]  # (PythonFMU's echo)
     assert [m.text for m in errors] == ["plant_nan: t = 0.0: input Omega2 is not finite (nan)"]
 
 

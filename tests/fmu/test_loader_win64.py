@@ -238,7 +238,7 @@ def test_the_fmi3_containers_have_the_win64_container_loader_in_front_of_fmpys_d
         _, ours = pe_imports_and_exports(loader.binary, tmp_path)
         _, theirs = pe_imports_and_exports(runtime, tmp_path)
         fmi3 = {n for n in theirs if n.startswith("fmi3")}
-        extra = {"finalizePythonInterpreter", "qfmuProbe", "qfmuDirectCalls"}
+        extra = {"finalizePythonInterpreter", "qfmuProbe", "qfmuDirectCalls", "qfmuThreadStates"}
         assert len(fmi3) == 75 and ours == fmi3 | extra, name
 
 

@@ -199,6 +199,11 @@ EXPORT void fmi2FreeInstance(fmi2Component c)
     if (qfmu_take_to_free(c)) R.fmi2FreeInstance(c);
 }
 
+/* 0: a container's calls are not served here (its runtime may step the inner FMUs in threads of
+ * its own, which need the GIL a host that keeps it would hold); how many thread states: none. */
+EXPORT int qfmuDirectCalls(void* c) { (void)c; return 0; }
+EXPORT unsigned long qfmuThreadStates(void) { return 0; }
+
 #define QFMU_FORWARD(name, params, args) \
     EXPORT fmi2Status name params { if (!qfmu_take(c)) return fmi2Error; fmi2Status r_ = R.name args; \
                                     qfmu_give(c); return r_; }

@@ -221,6 +221,11 @@ EXPORT void fmi3FreeInstance(fmi3Instance instance)
     if (qfmu_take_to_free(instance)) R.fmi3FreeInstance(instance);
 }
 
+/* 0: a container's calls are not served here (its runtime may step the inner FMUs in threads of
+ * its own, which need the GIL a host that keeps it would hold); how many thread states: none. */
+EXPORT int qfmuDirectCalls(void* c) { (void)c; return 0; }
+EXPORT unsigned long qfmuThreadStates(void) { return 0; }
+
 #define QFMU_FORWARD(name, params, args) \
     EXPORT fmi3Status name params { if (!R.name || !qfmu_take(instance)) return fmi3Error; \
                                     fmi3Status r_ = R.name args; qfmu_give(instance); return r_; }
