@@ -333,8 +333,10 @@ def _logger3(name: str) -> Callable[[Any, int, bytes, bytes], None]:
 def is_echo(msg: Message, earlier: list[Message]) -> bool:
     """True for PythonFMU's ``Fatal py exception encountered: [call] PyObject_CallMethod``
     message when the same instance already logged the error by name (our FMUs log it before
-    they raise): it repeats it with noise, so it is not shown again."""
-    return (msg.status == "fatal" and msg.text.startswith("Fatal py exception encountered")
+    they raise): it repeats it with noise, so it is not shown again. PythonFMU's binary logged
+    it as fatal; the native loader, which serves the calls in its place, with the Error status
+    it returns."""
+    return (msg.status in ("fatal", "error") and msg.text.startswith("Fatal py exception encountered")
             and any(m.component == msg.component and m.status == "error" for m in earlier))
 
 
