@@ -19,7 +19,8 @@ times (the best kept):
   once and from one other thread: the mean cost of a step against the single-thread run
   (target: within 10 %), and the Python thread states the loaders made.
 
-Prints the figures and the ratios; nothing here is a test.
+Prints the figures and the ratios; nothing here is a test. ``--record`` keeps them in
+docs/figures.json as ``loader.*`` (benchmarks/figures.py), which docs/interop.md quotes.
 """
 
 from __future__ import annotations
@@ -120,6 +121,8 @@ def main() -> None:
     parser.add_argument("--cycles", type=int, default=2000)
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--steps", type=int, default=2000, help="steps per FMU in the thread runs")
+    parser.add_argument("--record", action="store_true",
+                        help="record the figures in docs/figures.json (loader.*), rewrite the docs")
     args = parser.parse_args()
     print(f"load average before: {os.getloadavg()}")
     with tempfile.TemporaryDirectory(prefix="quadfmu_bench_loader_") as tmp:
@@ -177,16 +180,34 @@ def main() -> None:
         "us")
     row("first fmi2Instantiate, FMPy (import incl.)", results["old"]["master"]["first_instantiate_s"],
         results["new"]["master"]["first_instantiate_s"], "s")
+    recorded: dict[str, tuple[float, str, str]] = {}
+
+    def keep(name: str, val: float | None, text: str, unit: str) -> None:
+        if val is not None and val == val:
+            recorded[name] = (round(val, 4), text, unit)
+
     for name in ("old", "new"):
         single = float(results[name]["single"].get("step_ns", "nan"))
+        for key in ("fmi2", "fmi3"):
+            kb, ms = results[name][key].get("kb_per_cycle"), results[name][key].get("first_ms")
+            keep(f"loader.cycle_kb.{key}.{name}", kb, f"{kb:.2f} kB" if kb is not None else "", "kB a cycle")
+            keep(f"loader.first_c_ms.{key}.{name}", ms, f"{ms:.0f}" if ms is not None else "", "ms")
+        master = results[name]["master"]
+        keep(f"loader.master_step_us.{name}", master["step_us"], f"{master['step_us']:.0f} µs", "µs a step")
+        keep(f"loader.first_fmpy_s.{name}", master["first_instantiate_s"],
+             f"{master['first_instantiate_s']:.2f} s", "s")
         for mode in ("threads", "other"):
             r = results[name][mode]
             cost = float(r.get("step_ns", "nan"))
+            keep(f"loader.thread_ratio.{mode}.{name}", cost / single, f"{cost / single:.2f}×",
+                 "cost a step against the single-thread host")
             print(f"{name}: {mode:8} step {cost / 1000:8.2f} us, single-thread {single / 1000:8.2f} us, "
                   f"ratio {cost / single:5.2f} (target <= 1.10), thread states made: "
                   f"{r.get('thread_states', 'n/a (old loader: one made and destroyed per call)')}"
                   f"{'; ' + r['bits'] if 'bits' in r else ''}")
+    if args.record:
+        load = os.getloadavg()
+        recorded["loader.load"] = (round(load[0], 2), f"{load[0]:.1f}", "load average (1 min)")
+        from figures import record
 
-
-if __name__ == "__main__":
-    main()
+        record(recorded, "benchmarks/bench_native_loader.py")
