@@ -211,3 +211,7 @@ def main() -> None:
         from figures import record
 
         record(recorded, "benchmarks/bench_native_loader.py")
+
+
+if __name__ == "__main__":
+    main()
