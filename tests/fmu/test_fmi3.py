@@ -37,13 +37,12 @@ from quadfmu.fmi.build import FMI3_DIR, build_fmu3, entry_script, package_name
 from quadfmu.fmi.loader import (
     CONTAINER_INNER,
     CONTAINER_RUNTIME,
-    REAL_BINARY3,
     container_loader3,
     native_loader3,
+    pythonfmu_binary,
 )
 from quadfmu.fmi.master import simulate_system
 from quadfmu.fmi.packaging import ALL_FMUS, FLAGS3, fix_model_description3, load_component
-from quadfmu.models.adapter import START_TIME_VR
 
 ROOT = Path(__file__).resolve().parents[2]
 MESSAGES: list[tuple[int, str]] = []
@@ -184,8 +183,11 @@ def test_the_loader_exports_fmi3_and_needs_only_libc(fmus3, tmp_path):
         pytest.skip(loader.note or "no readelf")
     files = entries(fmus3["plant"])
     assert files["binaries/x86_64-linux/QuadrotorPlant.so"] == loader.binary
-    real = tmp_path / REAL_BINARY3
-    real.write_bytes(files[f"binaries/x86_64-linux/{REAL_BINARY3}"])
+    assert [n for n in files if n.startswith("binaries/x86_64-linux/")] == [
+        "binaries/x86_64-linux/QuadrotorPlant.so"]
+    real = pythonfmu_binary(fmi3=True)  # not shipped: what the loader stands in for, export by export
+    if real is None:
+        pytest.skip("pythonfmu3 is not installed")
     lib = tmp_path / "loader.so"
     lib.write_bytes(loader.binary)
 
@@ -201,8 +203,6 @@ def test_the_loader_exports_fmi3_and_needs_only_libc(fmus3, tmp_path):
     dynamic = subprocess.run([readelf, "-d", "-W", str(lib)], capture_output=True, text=True,
                              check=True).stdout
     assert re.findall(r"\(NEEDED\)\s+Shared library: \[(.+?)\]", dynamic) == ["libc.so.6"]
-    src = (ROOT / "quadfmu" / "fmi" / "native" / "pyfmu_loader3.c").read_text()
-    assert f"#define QFMU_START_TIME_VR {START_TIME_VR:#X}u".replace("0X", "0x") in src
 
 
 def _dynamic_symbols(readelf: str, path: Path) -> set[str]:
@@ -563,17 +563,22 @@ def test_careless_fmi3_calls_are_refused_and_the_host_lives(built3, component, t
     """The loader checks every FMI 3.0 call against its registry of live instances and their
     states (registry.h), as the FMI 2.0 front end does: NULL arrays, a NULL, foreign or freed
     state, a made-up or freed instance and a second fmi3FreeInstance get fmi3Error (or
-    nothing), where pythonfmu3 0.3.4 alone takes the host down (SIGSEGV); the other instance
-    then runs normally."""
+    nothing), where pythonfmu3 0.3.4 alone takes the host down (SIGSEGV); so do the functions
+    pythonfmu3 left unimplemented (its binary aborted the host), refusals repeated ten times
+    (it dropped references on each), wrong array sizes, stopTime before startTime, a call its
+    phases do not allow after fmi3Terminate; a wrong or NULL instantiation token gets no
+    instance. The other instance then runs normally."""
     env = {**os.environ, "TMPDIR": str(tmp_path)}
     proc = subprocess.run([sys.executable, str(HOSTILE), str(built3.fmus3[component])], env=env,
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, f"the host died (exit {proc.returncode}):\n{proc.stderr[-2000:]}"
     got = json.loads(next(x for x in proc.stdout.splitlines() if x.startswith("RESULT "))[len("RESULT "):])
     fine = {"get state", "set state", "free state", "free a NULL state", "b: enter initialization",
-            "b: exit initialization", "b: step", "b: get", "b: terminate"}
+            "b: exit initialization", "b: step", "b: get", "b: terminate", "b: reset"}
+    assert got["instantiate with a wrong token"] == got["instantiate with a NULL token"] == "NULL"
+    assert len(got) >= 85
     for call, status in got.items():
-        if status == "void" or call == "b: output":
+        if status == "void" or call == "b: output" or call.startswith("instantiate"):
             continue
         assert status == (0 if call in fine else 3), (call, status)
     assert list(tmp_path.iterdir()) == []
