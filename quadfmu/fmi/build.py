@@ -199,11 +199,9 @@ def entry_script(model: str, fmi: str = "2.0", build: str | None = None,
     """The entry module of ``model``'s FMU for FMI version ``fmi``: one class, the component
     behind the front end, both from the build's package (:func:`package_name`), and no other
     class at module level (PythonFMU 0.7.0's binary picks the class by scanning the module's
-    classes for Fmi2Slave; pythonfmu3's by a line ``class X(...Fmi3Slave...):``). It also
-    names the build's ``_take_created`` (:mod:`quadfmu.models.adapter`), the hand-off of a new
-    instance to the native loader's direct calls, which must take it from the module that
-    ``resources/slavemodule.txt`` names: there is no ``quadfmu.models.adapter`` of the FMU's
-    build in the process. ``system`` and ``starts``: the FMU of ``model`` built for that system,
+    classes for Fmi2Slave; pythonfmu3's by a line ``class X(...Fmi3Slave...):``; the native
+    loader imports the module that ``resources/slavemodule.txt`` names and takes the class that
+    derives deepest from the front end's base). ``system`` and ``starts``: the FMU of ``model`` built for that system,
     whose class carries its values (``STARTS``, :class:`quadfmu.models.adapter.CoreAdapter`)."""
     if fmi not in _FRONT_ENDS:
         raise BuildError(f"unknown FMI version {fmi!r}; known: {', '.join(_FRONT_ENDS)}")
@@ -216,7 +214,7 @@ def entry_script(model: str, fmi: str = "2.0", build: str | None = None,
             f'(written by\nquadfmu\'s build)."""\n\n'
             f"import {package}.{COMPONENTS_SUBPACKAGE}.{model} as _component\n"
             f"import {package}.{module} as _front\n"
-            f"from {package}.models.adapter import _take_created  # noqa: F401 - the native loader's\n\n{pin}"
+            f"\n{pin}"
             f"class {model}(_component.{model}, _front.{bases}):\n"
             f'    """{model} (FMI {fmi}{", for the system " + system if system else ""})."""\n'
             + (f"\n    STARTS = {dict(sorted((starts or {}).items()))!r}\n" if system else ""))
