@@ -118,6 +118,17 @@ def _add_simulate(sub: argparse._SubParsersAction, common: argparse.ArgumentPars
                         "SSP); written atomically, NAME.partial.EXT if the run fails or is interrupted")
     p.add_argument("--plot", default=None, metavar="PNG",
                    help="also draw the run into this image (.png, .pdf, .svg...)")
+    from quadfmu.interrupt import time_limit
+
+    p.add_argument("--step-timeout", type=time_limit, default=None, metavar="S",
+                   help="end the run (exit 1, NAME.partial.EXT kept) when one FMU call takes longer than "
+                        "S seconds of wall time, naming the component, the call and the time "
+                        "(default: no limit)")
+    p.add_argument("--run-timeout", type=time_limit, default=None, metavar="S",
+                   help="the same for the whole run (default: no limit)")
+    p.add_argument("--log-file", default=None, metavar="FILE",
+                   help="write every FMU message to FILE (in memory the run keeps only the first and "
+                        "last ones, and counts the others)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     p.add_argument("--strict", action="store_true",
                    help="refuse, rather than warn about, an FMU input that is neither connected nor set")
@@ -201,9 +212,10 @@ def _main(argv: Sequence[str] | None = None) -> int:
         parser.error(f"unknown command {args.command}")
     # exit codes and messages: quadfmu/exits.py (0 ok, 1 run failed, 2 bad input, 130/143)
     if argv is None:  # the process's own command line (not a call from Python): see quadfmu.interrupt
-        from quadfmu.interrupt import ENDING_PROCESS
+        from quadfmu.interrupt import COMMAND, ENDING_PROCESS
 
         ENDING_PROCESS[0] = True
+        COMMAND[0] = f"quadfmu {args.command}"
     return guarded(args.command, lambda: commands[args.command](args), debug=args.debug)
 
 

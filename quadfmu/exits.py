@@ -34,7 +34,7 @@ OK, FAILED, BAD_INPUT, INCOMPLETE, SIGINT, SIGTERM = 0, 1, 2, 3, 130, 143
 def exit_code(err: BaseException) -> int:
     """The exit code of an error that ended a command."""
     if isinstance(err, KeyboardInterrupt):
-        return SIGINT
+        return getattr(err, "exit_code", SIGINT)  # quadfmu.interrupt.Interrupted: 130 or 143
     if isinstance(err, SimulationError):
         return FAILED
     if isinstance(err, QuadFmuError):
@@ -78,7 +78,8 @@ def guarded(command: str, run: Callable[[], int], debug: bool = False) -> int:
             traceback.print_exc()
         if isinstance(err, KeyboardInterrupt):
             _ignore_more_interrupts()
-            print(f"quadfmu {command}: interrupted", file=sys.stderr)
+            said = str(err) if str(err).startswith("interrupted") else "interrupted"
+            print(f"quadfmu {command}: {said}", file=sys.stderr)
         else:
             print(f"quadfmu {command}: error: {describe(err)}", file=sys.stderr)
         return exit_code(err)

@@ -11,13 +11,30 @@ A second signal of the same kind raises :class:`Interrupted` at once, wherever t
 (for a run stuck inside one long call); a third gets the previous handler's behaviour.
 Outside the main thread (Dask workers, for instance) signals cannot be handled and nothing is
 installed.
+
+A run that hangs inside one FMU call (a plant whose ``fmi2DoStep`` never returns) cannot be
+stopped by an exception of its own thread, nor can Python run a signal handler while that
+thread is in C. :func:`watched` puts a watchdog thread beside such a run: it learns of every
+SIGINT/SIGTERM at once through the signal wakeup pipe (written by the C-level handler even
+while the run's thread is inside a native call), and it looks at where the run is (its
+frames) a few times a second to enforce a wall-time limit per step (per FMU call) and per
+run. A limit that expires sets the run's flag, which the loop raises at its next
+communication point (a call that returns late); in the ``quadfmu`` command a run that is
+still inside the call after :data:`GRACE` seconds, or still running that long after a
+signal, is ended by the watchdog: the run's partial results are finished by the callbacks
+the engine registered (:data:`HARD_STOPS`), one line says what stopped it, and the process
+exits with the code of the ending (1 for a limit, 130 / 143 for a signal).
 """
 
 from __future__ import annotations
 
+import os
+import select
 import signal
+import sys
 import threading
-from collections.abc import Iterator
+import time
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
@@ -63,7 +80,12 @@ ENDING_PROCESS = [False]
 so the signals are then ignored rather than given back to Python's handlers, whose
 KeyboardInterrupt would kill the command mid-ending (exit -2 instead of 130). A library
 caller keeps its own handlers."""
+COMMAND = ["quadfmu"]
+"""The command's name for the line the watchdog prints when it ends the process
+(``quadfmu simulate``)."""
 _counts: dict[int, int] = {}
+_wakeup = [-1]
+"""The read end of the signal wakeup pipe while :func:`stop_on_signals` is active; -1 when not."""
 _shield = [0]
 _pending = [0]
 
@@ -120,13 +142,165 @@ def stop_on_signals(again: bool = True) -> Iterator[None]:
 
     for s in SIGNALS:
         signal.signal(s, handler)
+    read_end, write_end = os.pipe()
+    os.set_blocking(read_end, False)
+    os.set_blocking(write_end, False)
+    try:
+        old_wakeup = signal.set_wakeup_fd(write_end, warn_on_full_buffer=False)
+    except ValueError:  # pragma: no cover - only the main thread may set it, and this is it
+        old_wakeup = None
+    _wakeup[0] = read_end if old_wakeup is not None else -1
     _depth = 1
     try:
         yield
     finally:
         _depth = 0
         _pending[0] = 0
+        _wakeup[0] = -1
+        if old_wakeup is not None:
+            signal.set_wakeup_fd(old_wakeup)
+        os.close(read_end)
+        os.close(write_end)
         ending = ENDING_PROCESS[0] and STOP[0]
         for s, h in previous.items():
             signal.signal(s, signal.SIG_IGN if ending else h if h is not None else signal.SIG_DFL)
         STOP[0] = 0
+
+
+# -- runs that hang ----------------------------------------------------------------------------
+GRACE = 1.0
+"""Seconds a run has, after a limit expired or a signal came, to stop at a communication point
+by itself before the watchdog of the ``quadfmu`` command ends it."""
+POLL = 0.1
+"""Seconds between two looks of the watchdog at the run."""
+
+HARD_STOPS: list[Callable[[BaseException], str | None]] = []
+"""What the watchdog calls, last registered first, before it ends the process: each finishes
+what its run wrote as partial (and removes its temporary folders), and may return the words
+that say what was kept (``wrote r.partial.csv (501 rows, up to the failure)``)."""
+
+Spot = tuple[Any, str]
+"""Where a run is: a key that changes whenever it moves on (the step, the call), and the text
+that names it (``plant: fmi2DoStep at t = 0.5 s``)."""
+
+
+def _hard_stop(err: BaseException, code: int) -> None:
+    """End the process from the watchdog: the partial results finished, one line, ``code``."""
+    kept = []
+    for stop in reversed(list(HARD_STOPS)):
+        try:
+            said = stop(err)
+        except BaseException as late:  # noqa: BLE001 - the process ends whatever a clean-up did
+            said = f"could not finish the partial results: {late}"
+        if said:
+            kept.append(said)
+    what = "" if not kept else "; " + "; ".join(kept)
+    if isinstance(err, KeyboardInterrupt):
+        line = f"{COMMAND[0]}: {err}{what}"
+    else:
+        line = f"{COMMAND[0]}: error: {err}{what}"
+    try:
+        sys.stderr.write(line + "\n")
+        sys.stderr.flush()
+    finally:
+        os._exit(code)
+
+
+@contextmanager
+def watched(where: Callable[[Any], Spot | None], step_timeout: float | None = None,
+            run_timeout: float | None = None,
+            expired_error: Callable[[str, float, str], BaseException] | None = None
+            ) -> Iterator[list[BaseException | None]]:
+    """A watchdog beside the block (see the module docstring). ``where(frame)`` says where the
+    run is from the innermost frame of the block's thread (None: not in an FMU call).
+    ``expired_error(limit_name, seconds, spot_text)`` makes the error of an expired limit.
+    Yields the run's flag: ``[None]``, or the error the loop must raise at its next
+    communication point. Without limits and outside the main thread it watches nothing."""
+    flag: list[BaseException | None] = [None]
+    limits = [x for x in (step_timeout, run_timeout) if x is not None]
+    for x in limits:
+        if not (x > 0 and x == x):
+            raise ValueError(f"a time limit must be a number of seconds > 0, got {x!r}")
+    main = threading.current_thread() is threading.main_thread()
+    if not limits and not (main and ENDING_PROCESS[0]):
+        yield flag
+        return
+    ident = threading.get_ident()
+    done = threading.Event()
+    make = expired_error or (lambda name, seconds, text: TimeoutError(
+        f"{text}: did not return within {seconds:g} s ({name})"))
+
+    def spot() -> Spot | None:
+        frame = sys._current_frames().get(ident)
+        try:
+            return where(frame) if frame is not None else None
+        except Exception:  # noqa: BLE001 - a frame seen mid-change: looked at again next time
+            return None
+        finally:
+            del frame
+
+    def watch() -> None:
+        started = time.monotonic()
+        last_key, since = None, started
+        ending_at: float | None = None
+        ending: tuple[BaseException, int] | None = None
+        wake = _wakeup[0] if main else -1
+        while not done.is_set():
+            if wake >= 0:
+                try:
+                    ready = select.select([wake], [], [], POLL)[0]
+                except (OSError, ValueError):  # the pipe closed: the block is ending
+                    wake, ready = -1, []
+                if ready:
+                    try:
+                        got = os.read(wake, 64)
+                    except OSError:
+                        got = b""
+                    signums = [b for b in got if b in SIGNALS]
+                    if signums and ending is None and ENDING_PROCESS[0]:
+                        here = spot()
+                        text = f"inside {here[1]}" if here is not None else "inside a call"
+                        late = f"{text}, which had not returned {GRACE:g} s later"
+                        ending = (Interrupted(signums[0], late), 128 + signums[0])
+                        ending_at = time.monotonic() + GRACE
+            elif done.wait(POLL):
+                return
+            now = time.monotonic()
+            here = spot()
+            if here is not None and here[0] != last_key:
+                last_key, since = here[0], now
+            if flag[0] is None:
+                err = None
+                if run_timeout is not None and now - started > run_timeout:
+                    text = here[1] if here is not None else "the run"
+                    err = make("--run-timeout", run_timeout, text)
+                elif step_timeout is not None and here is not None and now - since > step_timeout:
+                    err = make("--step-timeout", step_timeout, here[1])
+                if err is not None:
+                    flag[0] = err
+                    if main and ENDING_PROCESS[0] and ending is None:
+                        ending, ending_at = (err, 1), now + GRACE
+            if ending is not None and ending_at is not None and now >= ending_at and not done.is_set():
+                _hard_stop(*ending)
+
+    thread = threading.Thread(target=watch, name="quadfmu-watchdog", daemon=True)
+    thread.start()
+    try:
+        yield flag
+    finally:
+        done.set()
+        thread.join(timeout=1.0)
+
+
+def time_limit(text: str) -> float:
+    """An ``argparse`` type: a wall-time limit in seconds, a finite number > 0."""
+    import argparse
+    import math
+
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"a time limit must be a number of seconds > 0, got {text!r}")
+    return value

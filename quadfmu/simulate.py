@@ -97,7 +97,9 @@ def _run(args: argparse.Namespace, overrides: Mapping[str, str], stop: float, st
             simulate_system(ssp, stop_time=args.stop_time, step=args.step, parameters=overrides,
                             plant_fmu=args.plant, algorithm=args.algorithm, record=record,
                             record_every=args.decimate, progress=progress, strict=args.strict,
-                            recorder=recorder)
+                            recorder=recorder, step_timeout=getattr(args, "step_timeout", None),
+                            run_timeout=getattr(args, "run_timeout", None),
+                            messages_file=getattr(args, "log_file", None))
     except (SimulationError, Interrupted) as err:
         failure = err
     run_wall = time.perf_counter() - started

@@ -8,17 +8,21 @@ fmi3GetFloat64) with their argument tuples prebuilt, so the stepping loop is the
 both versions and costs no Python call more than the C call itself.
 
 Messages of every FMU that this process instantiates go through one callback structure and are
-routed by :func:`route_messages` to the run under way.
+routed by :func:`route_messages` to the run under way, which keeps them in a
+:class:`MessageLog`: counted, the first and the last ones kept (each cut to
+:data:`MessageLog.TEXT` characters), every one written whole to a file if asked, so that a
+plant that logs a lot leaves the run's memory flat.
 """
 
 from __future__ import annotations
 
+import collections
 import ctypes
 import functools
 import math
 import sys
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -330,12 +334,90 @@ def _logger3(name: str) -> Callable[[Any, int, bytes, bytes], None]:
     return log
 
 
-def is_echo(msg: Message, earlier: list[Message]) -> bool:
+class MessageLog:
+    """The FMUs' messages of one run, bounded in memory: every message is counted (by status),
+    the first :data:`FIRST` and the last :data:`LAST` are kept, and so are the last
+    :data:`LAST` that are not ``ok`` (what a failure quotes); a kept text longer than
+    :data:`TEXT` characters is cut, saying how long it was. With ``path`` every message is
+    also written whole to that file, one line each (``[plant] WARNING: text``).
+    Iterating gives the kept messages in the order they came."""
+
+    FIRST = 100
+    LAST = 100
+    TEXT = 2000
+
+    def __init__(self, path: str | Path | None = None) -> None:
+        self.count = 0
+        self.by_status: collections.Counter[str] = collections.Counter()
+        self.erred: set[str] = set()
+        """The components that logged an error (:func:`is_echo`)."""
+        self.path = Path(path) if path is not None else None
+        self._first: list[tuple[int, Message]] = []
+        self._last: collections.deque[tuple[int, Message]] = collections.deque(maxlen=self.LAST)
+        self._problems: collections.deque[tuple[int, Message]] = collections.deque(maxlen=self.LAST)
+        self._file: Any = None
+        if self.path is not None:
+            try:
+                self._file = open(self.path, "w", encoding="utf-8", errors="replace")  # noqa: SIM115
+            except OSError as err:
+                raise ParameterError(f"--log-file {self.path}: cannot write it: "
+                                     f"{err.strerror or err}") from None
+
+    def append(self, msg: Message) -> None:
+        self.count += 1
+        self.by_status[msg.status] += 1
+        if msg.status == "error":
+            self.erred.add(msg.component)
+        if self._file is not None:
+            try:
+                self._file.write(f"{msg}\n")
+            except OSError as err:
+                self.close()
+                raise SimulationError(f"--log-file {self.path}: cannot write the FMUs' messages: "
+                                      f"{err.strerror or err}") from None
+        if len(msg.text) > self.TEXT:
+            msg = Message(msg.component, msg.status, msg.category,
+                          f"{msg.text[:self.TEXT]}... (cut: {len(msg.text)} characters)")
+        item = (self.count, msg)
+        if len(self._first) < self.FIRST:
+            self._first.append(item)
+            return
+        self._last.append(item)
+        if msg.status != "ok":
+            self._problems.append(item)
+
+    def __iter__(self) -> Iterator[Message]:
+        later = sorted({n: m for n, m in (*self._last, *self._problems)}.items())
+        for _, m in (*self._first, *later):
+            yield m
+
+    def __len__(self) -> int:
+        """The number of messages kept (``count`` is the number logged)."""
+        return len(self._first) + len({n for n, _ in (*self._last, *self._problems)})
+
+    @property
+    def dropped(self) -> int:
+        """Messages counted but not kept in memory."""
+        return self.count - len(self)
+
+    def close(self) -> None:
+        if self._file is not None:
+            file, self._file = self._file, None
+            try:
+                file.close()
+            except OSError:  # noqa: S110 - the run's own error says more
+                pass
+
+
+def is_echo(msg: Message, earlier: MessageLog | list[Message]) -> bool:
     """True for PythonFMU's ``Fatal py exception encountered: [call] PyObject_CallMethod``
     message when the same instance already logged the error by name (our FMUs log it before
     they raise): it repeats it with noise, so it is not shown again."""
-    return (msg.status == "fatal" and msg.text.startswith("Fatal py exception encountered")
-            and any(m.component == msg.component and m.status == "error" for m in earlier))
+    if not (msg.status == "fatal" and msg.text.startswith("Fatal py exception encountered")):
+        return False
+    if isinstance(earlier, MessageLog):
+        return msg.component in earlier.erred
+    return any(m.component == msg.component and m.status == "error" for m in earlier)
 
 
 _active_logger: Callable[[Message], None] | None = None

@@ -20,12 +20,13 @@ It always terminates and frees the FMUs and removes what it unpacked, also after
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import math
 import shutil
 import sys
 import tempfile
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -36,12 +37,13 @@ from quadfmu.fmi.instance import (
     STATUS,
     Component,
     Message,
+    MessageLog,
     is_echo,
     route_messages,
     typed_value,
 )
 from quadfmu.fmi.ssp import ComponentSpec, SspError, SystemSpec, read_system
-from quadfmu.interrupt import STOP, Interrupted, check, shielded, stop_on_signals
+from quadfmu.interrupt import HARD_STOPS, STOP, Interrupted, check, shielded, stop_on_signals, watched
 from quadfmu.models.errors import ParameterError, SimulationError
 from quadfmu.results import Recorder, Result
 
@@ -66,7 +68,9 @@ def simulate_system(ssp: str | Path, stop_time: float | None = None, step: float
                     progress: Callable[[int, int], None] | None = None,
                     logger: Callable[[Message], None] | None = None,
                     start_time: float | None = None, strict: bool = False,
-                    recorder: Recorder | None = None, quiet_skips: bool = False) -> Result | None:
+                    recorder: Recorder | None = None, quiet_skips: bool = False,
+                    step_timeout: float | None = None, run_timeout: float | None = None,
+                    messages_file: str | Path | None = None) -> Result | None:
     """Run the system of an SSP and return the recorded outputs (see the module docstring).
 
     ``parameters`` are overrides ``{"controller.rho": "10", ...}`` applied after the .ssv
@@ -80,9 +84,13 @@ def simulate_system(ssp: str | Path, stop_time: float | None = None, step: float
     :class:`~quadfmu.interrupt.Interrupted` (the partial result in its ``result``).
     Parameters of the system's sets that a ``plant_fmu`` lacks are skipped and listed on
     stderr (``quiet_skips``: only in ``meta["skipped_parameters"]``, for a caller that says
-    it once itself)."""
+    it once itself).
+    ``step_timeout`` and ``run_timeout`` (s, wall time) bound one FMU call and the whole run:
+    past either the run stops with :class:`RunTimeoutError` naming the component, the call and
+    the time (:func:`quadfmu.interrupt.watched`). The FMUs' messages are kept in a
+    :class:`~quadfmu.fmi.instance.MessageLog` (bounded; every one also to ``messages_file``)."""
     _check_request(algorithm, record_every)
-    messages: list[Message] = []
+    messages = MessageLog(messages_file)
 
     def on_message(msg: Message) -> None:
         echo = is_echo(msg, messages)
@@ -120,15 +128,19 @@ def simulate_system(ssp: str | Path, stop_time: float | None = None, step: float
                               for name, value in vals.items()}
         check("before the run")
         recorder.start(columns, meta, _signals(recorded))
-        order = _start(system, components, values, t0, messages, None, Component.instantiate)
-        recorder.record(t0, [c.out_vals[i] for c, i in recorded])
-        _loop(order, recorded, recorder.record, t0, h, n_steps, algorithm == "jacobi",
-              record_every, progress, messages)
+        folders = [system.workdir] + [c.unzipdir for c in components]
+        with hard_stop(recorder, folders), \
+                watched(where, step_timeout, run_timeout, expired_error) as expired:
+            order = _start(system, components, values, t0, messages, None, Component.instantiate)
+            recorder.record(t0, [c.out_vals[i] for c, i in recorded])
+            _loop(order, recorded, recorder.record, t0, h, n_steps, algorithm == "jacobi",
+                  record_every, progress, messages, expired)
         recorder.finish()
     except BaseException as err:
         recorder.stopped_by(err)  # partial files, the partial result in err.result
         raise
     finally:
+        messages.close()
         with shielded():  # a second Ctrl-C waits until the FMUs are freed and the folders gone
             for c in components:
                 c.close()
@@ -137,6 +149,62 @@ def simulate_system(ssp: str | Path, stop_time: float | None = None, step: float
                 shutil.rmtree(c.unzipdir, ignore_errors=True)
             shutil.rmtree(system.workdir, ignore_errors=True)
     return recorder.result
+
+
+class RunTimeoutError(SimulationError):
+    """A run or one of its FMU calls took longer than its wall-time limit (``--step-timeout``,
+    ``--run-timeout``): the FMU hangs or is far slower than the limit allows. The command ends
+    on it (exit 1); it is never a verdict on what the FMU computed."""
+
+
+def expired_error(limit: str, seconds: float, text: str) -> RunTimeoutError:
+    """The error of an expired limit; ``text`` says where the run was (:func:`where`)."""
+    if limit == "--step-timeout":
+        return RunTimeoutError(f"{text}: the call did not return within {seconds:g} s ({limit})")
+    return RunTimeoutError(f"the run did not finish within {seconds:g} s ({limit}); it was in {text}")
+
+
+_WATCHED: dict[Any, tuple[str, str, str, str]] = {}
+"""Code object of each function that calls the FMUs -> the names of its locals holding the
+component, the call, the time and the step (:func:`where`)."""
+
+
+def where(frame: Any) -> tuple[Any, str] | None:
+    """Where a run is, from the innermost frame of its thread (quadfmu.interrupt.watched):
+    ``((frame, step, call, component), "plant: fmi2DoStep at t = 0.5 s")``, or None outside
+    the functions that call the FMUs. Read only by the watchdog, a few times a second: the
+    stepping loop pays nothing for it."""
+    while frame is not None:
+        names = _WATCHED.get(frame.f_code)
+        if names is not None:
+            loc = frame.f_locals
+            comp, call, t = loc.get(names[0]), loc.get(names[1]), loc.get(names[2])
+            name = getattr(comp, "name", "?")
+            at = f" at t = {t!r} s" if isinstance(t, float) else ""
+            return (id(frame), loc.get(names[3]), call, name), f"{name}: {call}{at}"
+        frame = frame.f_back
+    return None
+
+
+@contextlib.contextmanager
+def hard_stop(recorder: Recorder, folders: Iterable[Path]) -> Iterator[None]:
+    """While the block runs, the watchdog that must end the process (a call that never returns)
+    first finishes ``recorder``'s files as partial and removes ``folders``."""
+    folders = list(folders)
+
+    def stop(err: BaseException) -> str | None:
+        recorder.stopped_by(err)
+        for folder in folders:
+            shutil.rmtree(folder, ignore_errors=True)
+        if recorder.outputs:
+            return f"wrote {recorder.outputs[0]} ({recorder.rows} rows, up to there)"
+        return None
+
+    HARD_STOPS.append(stop)
+    try:
+        yield
+    finally:
+        HARD_STOPS.remove(stop)
 
 
 def fmi_versions(components: list[Component]) -> str:
@@ -353,10 +421,11 @@ def _check_finite(c: Component, t: float) -> None:
             raise SimulationError(f"{c.name}: output {name} is {value!r} at t = {t!r} s")
 
 
-def _describe(c: Component, call: str, t: float, err: Exception, messages: list[Message]) -> str:
+def _describe(c: Component, call: str, t: float, err: Exception, messages: MessageLog | list[Message]) -> str:
     text = f"{c.name}: {call} failed at t = {t!r} s: {err}"
-    own = [m for i, m in enumerate(messages) if m.component == c.name and m.status != "ok"
-           and not is_echo(m, messages[:i])]
+    kept = list(messages)
+    own = [m for i, m in enumerate(kept) if m.component == c.name and m.status != "ok"
+           and not is_echo(m, kept[:i])]
     if own:
         text += "\n" + "\n".join(f"  {m}" for m in own[-5:])
     elif not own:
@@ -367,7 +436,8 @@ def _describe(c: Component, call: str, t: float, err: Exception, messages: list[
 def _loop(order: list[Component], recorded: list[tuple[Component, int]],
           record: Callable[[float, list[float]], None],
           t0: float, h: float, n: int, jacobi: bool, record_every: int,
-          progress: Callable[[int, int], None] | None, messages: list[Message]) -> None:
+          progress: Callable[[int, int], None] | None, messages: MessageLog | list[Message],
+          expired: list[BaseException | None] | None = None) -> None:
     """The stepping loop: raw ctypes calls over preallocated buffers, status checked here.
 
     After each fmi2GetReal the buffer is copied once into a Python list (``buf[:]``, one C
@@ -385,6 +455,7 @@ def _loop(order: list[Component], recorded: list[tuple[Component, int]],
                      c.in_vals, c.n_in, c.out_vals, (c.set_call, f"{c.prefix}DoStep", c.get_call),
                      links))
     stop = STOP
+    expired = expired if expired is not None else [None]
     # recording: whole components in column order are concatenated; otherwise by index
     comps_in_columns = []
     for c, i in recorded:
@@ -405,8 +476,8 @@ def _loop(order: list[Component], recorded: list[tuple[Component, int]],
         for step_no in range(n):
             t = t0 + step_no * h
             clock.value = t
-            if stop[0]:
-                raise Interrupted(stop[0], f"at t = {t!r} s")
+            if stop[0] or expired[0]:
+                raise _halt(stop, expired, t)
             if jacobi:
                 for _k, c, _, set_real, set_args, _, _, _, in_vals, n_in, _, calls, links in plan:  # noqa: B007
                     if n_in:
@@ -466,13 +537,22 @@ def _loop(order: list[Component], recorded: list[tuple[Component, int]],
                 progress(step_no, n)
     except _FmiCallError as failed:
         c.failed = True
-        if stop[0]:  # a second Ctrl-C, raised inside the FMU's Python code, fails the call
-            raise Interrupted(stop[0], f"at t = {t!r} s") from None
+        if stop[0] or expired[0]:  # a Ctrl-C raised inside the FMU's Python code fails the call
+            raise _halt(stop, expired, t) from None
         label = STATUS[failed.status] if 0 <= failed.status < len(STATUS) else str(failed.status)
         raise SimulationError(_describe(c, failed.call, t, RuntimeError(f"status {label}"),
                                         messages)) from None
     if progress is not None:
         progress(n, n)
+
+
+def _halt(stop: list[int], expired: list[BaseException | None], t: float) -> BaseException:
+    """What ends a run whose flag is up: the user's signal first, else the expired limit."""
+    if stop[0]:
+        return Interrupted(stop[0], f"at t = {t!r} s")
+    err = expired[0]
+    assert err is not None
+    return err
 
 
 def _runs(links: list[tuple[int, int]]) -> list[tuple[int, int, int]]:
@@ -494,23 +574,26 @@ class _FmiCallError(Exception):
         self.status = status
 
 
+@stop_on_signals()
 def simulate_open_loop(fmu: str | Path, inputs: Callable[[float], Mapping[str, float]],
                        stop_time: float, step: float, parameters: Mapping[str, Any] | None = None,
                        name: str = "plant", record: Iterable[str] | None = None,
                        start_time: float = 0.0, skip_missing_parameters: bool = False,
                        logger: Callable[[Message], None] | None = None,
-                       recorder: Recorder | None = None) -> Result | None:
+                       recorder: Recorder | None = None, step_timeout: float | None = None,
+                       run_timeout: float | None = None) -> Result | None:
     """Run one FMU with its inputs given by ``inputs(t) -> {name: value}``, sampled at each
     communication point t_k and held over the step (the master's semantics).
 
     Columns are ``<name>.<output>`` for every Real output (or those in ``record``).
     ``parameters`` maps variable names (no component prefix) to values; with
     ``skip_missing_parameters`` names the FMU lacks are skipped and listed in
-    ``result.meta["skipped_parameters"]``, otherwise refused."""
+    ``result.meta["skipped_parameters"]``, otherwise refused. A SIGINT or SIGTERM and the
+    time limits act as in :func:`simulate_system`."""
     from quadfmu.engine import step_count
 
     n_steps = step_count(start_time, stop_time, step)
-    messages: list[Message] = []
+    messages = MessageLog()
 
     def on_message(msg: Message) -> None:
         messages.append(msg)
@@ -558,48 +641,10 @@ def simulate_open_loop(fmu: str | Path, inputs: Callable[[float], Mapping[str, f
                         "stop_time": stop_time, "parameters": values},
                        {f"{name}.{o}": (comp.var[o].unit or "", comp.var[o].description or "")
                         for o in outs})
-        record = recorder.record
-        slave = None
-        call, t = f"{comp.prefix}Instantiate", start_time
-        try:
-            comp.instantiate()
-            slave = comp.slave
-            call = f"{comp.prefix}Set* (parameters)"
-            for key, value in values.items():
-                comp.set_value(key, value)
-            call = comp.setup_experiment(start_time)
-            call = f"{comp.prefix}EnterInitializationMode"
-            comp.enter_initialization_mode()
-            comp.initialized = True
-            call = f"{comp.set_call} (initialization)"
-            comp.in_vals[:] = [float(first[n]) for n in in_names]
-            comp.write_inputs()
-            call = f"{comp.prefix}ExitInitializationMode"
-            slave.exitInitializationMode()
-            call = comp.get_call
-            comp.read_outputs()
-            _check_finite(comp, t)
-            record(start_time, comp.out_vals[:])
-            for k in range(n_steps):
-                t = start_time + k * step
-                u = inputs(t)
-                call = comp.set_call
-                comp.in_vals[:] = [float(u[n]) for n in in_names]
-                comp.write_inputs()
-                call = f"{comp.prefix}DoStep"
-                comp.do_step(t, step)
-                call = comp.get_call
-                comp.read_outputs()
-                vals = comp.out_vals[:]
-                if not math.isfinite(sum(vals)):
-                    _check_finite(comp, t + step)
-                record(start_time + (k + 1) * step, vals)
-        except SimulationError:
-            comp.failed = True
-            raise
-        except Exception as err:
-            comp.failed = True
-            raise SimulationError(_describe(comp, call, t, err, messages)) from None
+        with hard_stop(recorder, [workdir]), \
+                watched(where, step_timeout, run_timeout, expired_error) as expired:
+            _open_loop(comp, inputs, in_names, first, values, recorder.record, start_time, step, n_steps,
+                       messages, expired)
         recorder.finish()
     except BaseException as err:
         recorder.stopped_by(err)
@@ -611,3 +656,61 @@ def simulate_open_loop(fmu: str | Path, inputs: Callable[[float], Mapping[str, f
             route_messages(None)
             shutil.rmtree(workdir, ignore_errors=True)
     return recorder.result
+
+
+def _open_loop(comp: Component, inputs: Callable[[float], Mapping[str, float]], in_names: list[str],
+               first: Mapping[str, float], values: Mapping[str, Any],
+               record: Callable[[float, list[float]], None],
+               start_time: float, step: float, n_steps: int, messages: MessageLog,
+               expired: list[BaseException | None]) -> None:
+    """The open loop's calls, from fmi2Instantiate to the last step (see simulate_open_loop)."""
+    slave = None
+    call, t, k = f"{comp.prefix}Instantiate", start_time, -1
+    try:
+        comp.instantiate()
+        slave = comp.slave
+        call = f"{comp.prefix}Set* (parameters)"
+        for key, value in values.items():
+            comp.set_value(key, value)
+        call = comp.setup_experiment(start_time)
+        call = f"{comp.prefix}EnterInitializationMode"
+        comp.enter_initialization_mode()
+        comp.initialized = True
+        call = f"{comp.set_call} (initialization)"
+        comp.in_vals[:] = [float(first[n]) for n in in_names]
+        comp.write_inputs()
+        call = f"{comp.prefix}ExitInitializationMode"
+        slave.exitInitializationMode()
+        call = comp.get_call
+        comp.read_outputs()
+        _check_finite(comp, t)
+        record(start_time, comp.out_vals[:])
+        for k in range(n_steps):
+            t = start_time + k * step
+            if STOP[0] or expired[0]:
+                raise _halt(STOP, expired, t)
+            u = inputs(t)
+            call = comp.set_call
+            comp.in_vals[:] = [float(u[n]) for n in in_names]
+            comp.write_inputs()
+            call = f"{comp.prefix}DoStep"
+            comp.do_step(t, step)
+            call = comp.get_call
+            comp.read_outputs()
+            vals = comp.out_vals[:]
+            if not math.isfinite(sum(vals)):
+                _check_finite(comp, t + step)
+            record(start_time + (k + 1) * step, vals)
+    except SimulationError:
+        comp.failed = True
+        raise
+    except Exception as err:
+        comp.failed = True
+        if STOP[0] or expired[0]:  # a Ctrl-C raised inside the FMU's Python code fails the call
+            raise _halt(STOP, expired, t) from None
+        raise SimulationError(_describe(comp, call, t, err, messages)) from None
+
+
+_WATCHED[_loop.__code__] = ("c", "call", "t", "step_no")
+_WATCHED[_start.__code__] = ("current", "call", "t0", "call")
+_WATCHED[_open_loop.__code__] = ("comp", "call", "t", "k")

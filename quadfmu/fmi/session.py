@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from quadfmu.fmi.checks import preflight
-from quadfmu.fmi.instance import FLOAT_TYPES, Component, Message, route_messages
+from quadfmu.fmi.instance import FLOAT_TYPES, Component, Message, MessageLog, route_messages
 from quadfmu.fmi.master import (
     _check_connections,
     _check_contracts,
@@ -36,9 +36,11 @@ from quadfmu.fmi.master import (
     _start,
     _timing,
     _wire,
+    expired_error,
+    where,
 )
 from quadfmu.fmi.ssp import read_system
-from quadfmu.interrupt import stop_on_signals
+from quadfmu.interrupt import stop_on_signals, watched
 from quadfmu.models.errors import ParameterError, QuadFmuError
 from quadfmu.results import Recorder, Result
 
@@ -125,14 +127,15 @@ class SystemSession:
             step: float | None = None, algorithm: str = "gauss-seidel",
             record: Iterable[str] | None = None, record_every: int = 1,
             logger: Callable[[Message], None] | None = None,
-            start_time: float | None = None, origin: str = "--param") -> Result:
+            start_time: float | None = None, origin: str = "--param", step_timeout: float | None = None,
+            run_timeout: float | None = None) -> Result:
         """One run, with :func:`quadfmu.fmi.master.simulate_system`'s meaning of every argument
         (messages go to ``logger``, or are dropped). Raises :class:`SimulationError` with the
         rows recorded so far, as the master does."""
         if self._closed:
             raise SessionClosedError(f"the session of {self.ssp} is closed")
         _check_request(algorithm, record_every)
-        messages: list[Message] = []
+        messages = MessageLog()
 
         def on_message(msg: Message) -> None:
             messages.append(msg)
@@ -162,10 +165,11 @@ class SystemSession:
             self.runs += 1
             self._since_renewal += 1
             recorder.start(columns, meta)
-            order = _start(self.system, components, values, t0, messages, None, self._ready)
-            recorder.record(t0, [c.out_vals[i] for c, i in recorded])
-            _loop(order, recorded, recorder.record, t0, h, n_steps, algorithm == "jacobi",
-                  record_every, None, messages)
+            with watched(where, step_timeout, run_timeout, expired_error) as expired:
+                order = _start(self.system, components, values, t0, messages, None, self._ready)
+                recorder.record(t0, [c.out_vals[i] for c, i in recorded])
+                _loop(order, recorded, recorder.record, t0, h, n_steps, algorithm == "jacobi",
+                      record_every, None, messages, expired)
             recorder.finish()
         except BaseException as err:
             recorder.stopped_by(err)  # the rows so far in a SimulationError's result

@@ -77,6 +77,7 @@ points, ``dy = 0.1``).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import sys
@@ -89,6 +90,7 @@ from typing import Any
 
 from quadfmu.exits import BAD_INPUT, FAILED, INCOMPLETE, OK
 from quadfmu.fmi.contract import EFFECT, INITIAL, PLANT_PARAMETERS, effects, off_text, plant_parameter
+from quadfmu.interrupt import Interrupted, check, stop_on_signals, time_limit
 from quadfmu.models.params import PlantParams  # standard library only
 from quadfmu.models.scenario import FLIGHT_OVERRIDES
 from quadfmu.studies.outdir import OutputDir
@@ -134,6 +136,16 @@ class Tolerance:
 
     def allowed(self, scale: float) -> float:
         return self.atol + self.rtol * scale
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Wall-time limits of every run of a validation (``--step-timeout``, ``--run-timeout``):
+    one FMU call, one run. A plant that hangs ends the validation with the component, the
+    call and the time named (exit 1), never a verdict."""
+
+    step_timeout: float | None = 10.0
+    run_timeout: float | None = 600.0
 
 
 @dataclass(frozen=True)
@@ -452,14 +464,19 @@ def plan_case(case: Case, lacks: frozenset[str], align: bool = False,
 
 def run_case(case: Case, fmu: str | Path, ssp: str | Path | None,
              base_parameters: Mapping[str, Any], lacks: frozenset[str] = frozenset(),
-             extra: Mapping[str, Any] | None = None, step: float = STEP) -> Run:
+             extra: Mapping[str, Any] | None = None, step: float = STEP,
+             limits: Limits | None = None) -> Run:
     """Run one case on one plant FMU: our parameters ``base_parameters``, the case's settings
-    and ``extra`` (plant parameters), each left out where the FMU ``lacks`` it."""
-    from quadfmu.fmi.master import simulate_open_loop, simulate_system
+    and ``extra`` (plant parameters), each left out where the FMU ``lacks`` it. A run past
+    its time ``limits`` ends the validation (:class:`~quadfmu.fmi.master.RunTimeoutError`),
+    and so does an interrupt: neither is a verdict on the plant."""
+    from quadfmu.fmi.instance import MessageLog
+    from quadfmu.fmi.master import RunTimeoutError, simulate_open_loop, simulate_system
     from quadfmu.models.errors import QuadFmuError
 
+    limits = limits or Limits()
     extra = {k: v for k, v in (extra or {}).items() if k not in lacks}
-    messages: list[Any] = []  # collected, not printed: a SimulationError quotes the FMU's own
+    messages = MessageLog()  # collected (bounded), not printed: a SimulationError quotes the FMU's own
     started = time.perf_counter()
     try:
         if case.inputs is None:
@@ -471,13 +488,17 @@ def run_case(case: Case, fmu: str | Path, ssp: str | Path | None,
             result = simulate_system(ssp_for(Path(ssp), case.system), stop_time=case.stop_time,
                                      step=step, plant_fmu=fmu, parameters=overrides,
                                      record=[f"plant.{s}" for s in SIGNALS],
-                                     logger=messages.append, quiet_skips=True)
+                                     logger=messages.append, quiet_skips=True,
+                                     step_timeout=limits.step_timeout, run_timeout=limits.run_timeout)
         else:
             params = {k: v for k, v in {**base_parameters, **case.parameters, **extra}.items()
                       if k not in lacks}
             result = simulate_open_loop(fmu, case.inputs, case.stop_time, step, parameters=params,
                                         record=list(SIGNALS), skip_missing_parameters=True,
-                                        logger=messages.append)
+                                        logger=messages.append, step_timeout=limits.step_timeout,
+                                        run_timeout=limits.run_timeout)
+    except RunTimeoutError:
+        raise
     except QuadFmuError as err:
         return Run(result=getattr(err, "result", None), error=str(err),
                    seconds=time.perf_counter() - started)
@@ -568,8 +589,9 @@ class _Runner:
     """Runs of one case on either plant, cached: the reference's in ``reference_runs``."""
 
     def __init__(self, reference: Path | str, candidate: Path | str, ssp: Any, base: Mapping[str, Any],
-                 lacks: frozenset[str], reference_runs: dict[str, Run]) -> None:
+                 lacks: frozenset[str], reference_runs: dict[str, Run], limits: Limits | None = None) -> None:
         self.reference, self.candidate, self.ssp, self.base = reference, candidate, ssp, base
+        self.limits = limits or Limits()
         self.lacks = lacks
         self.reference_runs = reference_runs
         self.candidate_runs: dict[str, Run] = {}
@@ -591,7 +613,7 @@ class _Runner:
     def ref(self, case: Case, extra: Mapping[str, Any], step: float = STEP) -> Run:
         key = _key(case, extra, step)
         if key not in self.reference_runs:
-            run = run_case(case, self.reference, self.ssp, self.base, frozenset(), extra, step)
+            run = run_case(case, self.reference, self.ssp, self.base, frozenset(), extra, step, self.limits)
             self.reference_runs[key] = run
             self.seconds += run.seconds
             self.runs += 1
@@ -600,7 +622,7 @@ class _Runner:
     def cand(self, case: Case, extra: Mapping[str, Any], step: float = STEP) -> Run:
         key = _key(case, {k: v for k, v in extra.items() if k not in self.lacks}, step)
         if key not in self.candidate_runs:
-            run = run_case(case, self.candidate, self.ssp, self.base, self.lacks, extra, step)
+            run = run_case(case, self.candidate, self.ssp, self.base, self.lacks, extra, step, self.limits)
             self.candidate_runs[key] = run
             self.seconds += run.seconds
             self.runs += 1
@@ -785,7 +807,7 @@ def validate(candidate: str | Path, reference: str | Path | None = None,
              reference_runs: dict[str, Run] | None = None,
              force: bool = False, align: bool = False,
              parameters: Mapping[str, Mapping[str, Any]] | None = None,
-             diagnosis: bool = True) -> tuple[ValidationReport, dict[str, Run]]:
+             diagnosis: bool = True, limits: Limits | None = None) -> tuple[ValidationReport, dict[str, Run]]:
     """Validate ``candidate`` against ``reference`` (default: our plant, built from the sources,
     and the SSP built with it). Returns the report and the reference's runs: pass them back
     as ``reference_runs`` to validate another plant without running the reference again.
@@ -793,7 +815,27 @@ def validate(candidate: str | Path, reference: str | Path | None = None,
     ``parameters`` is ``{"plant": {name: value}, "reference": {name: value}}`` (``--param``);
     ``align`` as ``--align``; ``diagnosis=False`` skips the diagnosis of failed cases.
     Writes ``report.md``, ``report.json`` and plots to ``output_dir`` when given (a folder
-    owned file by file: :mod:`quadfmu.studies.outdir`; ``force`` as ``--force``)."""
+    owned file by file: :mod:`quadfmu.studies.outdir`; ``force`` as ``--force``). ``limits``
+    bound each run's wall time (:class:`Limits`). A SIGINT or SIGTERM, wherever it lands (in
+    the plant's own code too), ends it with :class:`~quadfmu.interrupt.Interrupted`: no
+    verdict, nothing written."""
+    made = output_dir is not None and not Path(output_dir).exists()
+    with stop_on_signals():
+        try:
+            return _validate(candidate, reference, ssp, output_dir, tolerance, suite, reference_runs, force,
+                             align, parameters, diagnosis, limits)
+        except BaseException:
+            if made:  # the folder this call made for a report it never wrote
+                with contextlib.suppress(OSError):
+                    Path(output_dir).rmdir()
+            raise
+
+
+def _validate(candidate: str | Path, reference: str | Path | None, ssp: str | Path | None,
+              output_dir: str | Path | None, tolerance: Tolerance | None, suite: list[Case] | None,
+              reference_runs: dict[str, Run] | None, force: bool, align: bool,
+              parameters: Mapping[str, Mapping[str, Any]] | None, diagnosis: bool,
+              limits: Limits | None) -> tuple[ValidationReport, dict[str, Run]]:
     from quadfmu.fmi.pythonfmu_check import check_input_fmu
     from quadfmu.fmi.session import check_input_ssp
     from quadfmu.models.errors import ParameterError
@@ -820,7 +862,7 @@ def validate(candidate: str | Path, reference: str | Path | None = None,
             from quadfmu.fmi.build import build_all
 
             built = build_all(Path(tmp) / "fmus", Path(tmp) / "ssp", container=False,
-                              log=lambda *_: None)
+                              log=lambda *_: check("while building our plant"))
             if reference is None:
                 reference, label = built.fmus["plant"], "QuadrotorPlant.fmu (ours, built from the sources)"
             ssp = ssp if ssp is not None else built.ssp
@@ -841,11 +883,12 @@ def validate(candidate: str | Path, reference: str | Path | None = None,
                               and row.name not in given["reference"]
                               and not _is_value(base.get(row.name), row.off)}
         reference_runs = dict(reference_runs or {})
-        runner = _Runner(reference, candidate, ssp, base, lacks, reference_runs)
+        runner = _Runner(reference, candidate, ssp, base, lacks, reference_runs, limits)
         started = time.perf_counter()
         plans = {c.name: plan_case(c, lacks, align, given["reference"], given["plant"]) for c in suite}
         runs = {}
         for case in suite:
+            check(f"before case {case.name}")
             plan = plans[case.name]
             if plan.not_run:
                 runs[case.name] = (Run(skipped=[plan.not_run]), Run())
@@ -872,6 +915,7 @@ def validate(candidate: str | Path, reference: str | Path | None = None,
                           if r.status == "fail"], runner, tol, deadline)
         report.timing = {"suite_s": round(suite_seconds, 3),
                          "diagnosis_s": round(time.perf_counter() - diag_started, 3)}
+    check("before the report was written")
     if output_dir is not None:
         write_report(report, plots, Path(output_dir), force)
     return report, reference_runs
@@ -1123,6 +1167,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--band", type=float, default=Tolerance.band_dy, metavar="DY",
                         help=f"cross-check band half-width as a fraction of the signal's range "
                              f"(default {Tolerance.band_dy:g})")
+    parser.add_argument("--step-timeout", type=time_limit, default=Limits.step_timeout, metavar="S",
+                        help="end the validation (exit 1, no verdict) when one FMU call takes longer than S "
+                             f"seconds of wall time, naming the component, the call and the time (default "
+                             f"{Limits.step_timeout:g})")
+    parser.add_argument("--run-timeout", type=time_limit, default=Limits.run_timeout, metavar="S",
+                        help=f"the same for one run of a case (default {Limits.run_timeout:g})")
     parser.add_argument("--cases", default=None, metavar="NAMES",
                         help="comma-separated subset of the suite (default: all of "
                              + ", ".join(c.name for c in cases()) + ")")
@@ -1162,9 +1212,14 @@ def run(args: argparse.Namespace) -> int:
             return EXIT_REFUSED
         suite = [c for c in suite if c.name in wanted]
     out = Path(args.output_dir)
-    report, _ = validate(args.plant, reference=args.reference, ssp=args.ssp, output_dir=out,
-                         tolerance=tol, suite=suite, force=args.force, align=args.align,
-                         parameters=settings, diagnosis=not args.no_diagnosis)
+    try:
+        report, _ = validate(args.plant, reference=args.reference, ssp=args.ssp, output_dir=out,
+                             tolerance=tol, suite=suite, force=args.force, align=args.align,
+                             parameters=settings, diagnosis=not args.no_diagnosis,
+                             limits=Limits(args.step_timeout, args.run_timeout))
+    except Interrupted as stopped:  # the user's, wherever it landed: never the plant's failure
+        print(f"quadfmu validate: {stopped}; no verdict, no report written", file=sys.stderr)
+        return stopped.exit_code
     print(summary(report))
     print(f"report: {out / 'report.md'}")
     return report.exit_code
