@@ -184,6 +184,27 @@ Spot = tuple[Any, str]
 that names it (``plant: fmi2DoStep at t = 0.5 s``)."""
 
 
+@contextmanager
+def on_hard_stop(stop: Callable[[BaseException], str | None]) -> Iterator[None]:
+    """``stop`` is one of :data:`HARD_STOPS` for the duration of the block."""
+    HARD_STOPS.append(stop)
+    try:
+        yield
+    finally:
+        HARD_STOPS.remove(stop)
+
+
+def removing(*folders: Any) -> Any:
+    """A block whose temporary ``folders`` the watchdog removes before it ends the process."""
+    import shutil
+
+    def stop(err: BaseException) -> None:
+        for folder in folders:
+            shutil.rmtree(folder, ignore_errors=True)
+
+    return on_hard_stop(stop)
+
+
 def _hard_stop(err: BaseException, code: int) -> None:
     """End the process from the watchdog: the partial results finished, one line, ``code``."""
     kept = []

@@ -43,7 +43,7 @@ from quadfmu.fmi.instance import (
     typed_value,
 )
 from quadfmu.fmi.ssp import ComponentSpec, SspError, SystemSpec, read_system
-from quadfmu.interrupt import HARD_STOPS, STOP, Interrupted, check, shielded, stop_on_signals, watched
+from quadfmu.interrupt import STOP, Interrupted, check, on_hard_stop, shielded, stop_on_signals, watched
 from quadfmu.models.errors import ParameterError, SimulationError
 from quadfmu.results import Recorder, Result
 
@@ -200,11 +200,8 @@ def hard_stop(recorder: Recorder, folders: Iterable[Path]) -> Iterator[None]:
             return f"wrote {recorder.outputs[0]} ({recorder.rows} rows, up to there)"
         return None
 
-    HARD_STOPS.append(stop)
-    try:
+    with on_hard_stop(stop):
         yield
-    finally:
-        HARD_STOPS.remove(stop)
 
 
 def fmi_versions(components: list[Component]) -> str:

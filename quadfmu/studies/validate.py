@@ -90,7 +90,7 @@ from typing import Any
 
 from quadfmu.exits import BAD_INPUT, FAILED, INCOMPLETE, OK
 from quadfmu.fmi.contract import EFFECT, INITIAL, PLANT_PARAMETERS, effects, off_text, plant_parameter
-from quadfmu.interrupt import Interrupted, check, stop_on_signals, time_limit
+from quadfmu.interrupt import Interrupted, check, on_hard_stop, removing, stop_on_signals, time_limit
 from quadfmu.models.params import PlantParams  # standard library only
 from quadfmu.models.scenario import FLIGHT_OVERRIDES
 from quadfmu.studies.outdir import OutputDir
@@ -820,14 +820,18 @@ def validate(candidate: str | Path, reference: str | Path | None = None,
     the plant's own code too), ends it with :class:`~quadfmu.interrupt.Interrupted`: no
     verdict, nothing written."""
     made = output_dir is not None and not Path(output_dir).exists()
-    with stop_on_signals():
+
+    def unmake(err: BaseException) -> None:
+        if made:  # the folder this call made for a report it never wrote
+            with contextlib.suppress(OSError):
+                Path(output_dir).rmdir()  # type: ignore[arg-type]
+
+    with stop_on_signals(), on_hard_stop(unmake):
         try:
             return _validate(candidate, reference, ssp, output_dir, tolerance, suite, reference_runs, force,
                              align, parameters, diagnosis, limits)
-        except BaseException:
-            if made:  # the folder this call made for a report it never wrote
-                with contextlib.suppress(OSError):
-                    Path(output_dir).rmdir()
+        except BaseException as err:
+            unmake(err)
             raise
 
 
@@ -857,7 +861,7 @@ def _validate(candidate: str | Path, reference: str | Path | None, ssp: str | Pa
         raise ParameterError(f"--param {sorted(unknown_side)[0]}...: validate sets plant.NAME=VALUE (the "
                              "plant under test) or reference.NAME=VALUE (ours)")
     label = str(reference)
-    with tempfile.TemporaryDirectory(prefix="quadfmu_validate_") as tmp:
+    with tempfile.TemporaryDirectory(prefix="quadfmu_validate_") as tmp, removing(tmp):
         if reference is None or (ssp is None and any(c.closed_loop for c in suite)):
             from quadfmu.fmi.build import build_all
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from quadfmu.interrupt import STOP, signal_name, stop_on_signals
+from quadfmu.interrupt import STOP, signal_name, stop_on_signals, time_limit
 from quadfmu.models.errors import QuadFmuError
 from quadfmu.studies.campaign import executor
 from quadfmu.studies.campaign.executor import RETRIES, Task, cluster, run_campaign_task, ship
@@ -92,6 +92,62 @@ ROW_BYTES = 16
 """Parquet bytes per cell of the table (an upper estimate: the floats rarely compress)."""
 IN_FLIGHT = 8
 """Tasks per worker submitted ahead: the design is drawn as the runs go, never held whole."""
+RUN_ALLOWANCE = 30.0
+"""Seconds of a run's deadline besides its steps (a worker's first run instantiates the FMUs)."""
+STEP_BOUND = 30 * STEP_COST
+"""Seconds per communication step in a run's deadline: 30 times the measured cost."""
+STEP_TIMEOUT = 10.0
+"""Default wall-time limit of one FMU call on a worker (``--step-timeout``)."""
+
+
+Timeouts = tuple[float | None, float | None]
+"""(``--run-timeout``, ``--step-timeout``)."""
+
+
+def run_deadline(spec: CampaignSpec, run_timeout: float | None = None) -> float:
+    """How long a run may go without a result before its worker is taken as stalled:
+    ``--run-timeout``, else RUN_ALLOWANCE + the spec's steps x STEP_BOUND (the smallest step a
+    drawn step can take counts)."""
+    if run_timeout is not None:
+        return run_timeout
+    step = spec.step or 1e-3
+    for prm in spec.parameters:
+        if prm.name == "step":
+            drawn = [v for v in (prm.low, *prm.values) if isinstance(v, (int, float)) and v > 0]
+            step = min([step, *drawn])
+    steps = (spec.stop_time or 10.0) / step
+    return RUN_ALLOWANCE + steps * STEP_BOUND
+
+
+@dataclass
+class Deadlines:
+    """The campaign's watch over the cluster: a run with no result ``seconds`` after the last
+    one came is taken as stalled (its worker stopped, or the run hangs)."""
+
+    seconds: float
+    step_timeout: float | None = STEP_TIMEOUT
+    last: float = 0.0
+
+    def __post_init__(self) -> None:
+        self.last = time.monotonic()
+
+    def progressed(self) -> None:
+        self.last = time.monotonic()
+
+    def expired(self) -> bool:
+        return time.monotonic() - self.last > self.seconds
+
+
+def _stalled(client: Any, futures: Sequence[Any]) -> dict[Any, str]:
+    """{future: worker} of the ``futures`` a worker is running (asked within a bounded time; a
+    silent scheduler is :class:`~quadfmu.studies.campaign.executor.ClusterLostError`). No
+    worker left at all is that error too."""
+    processing = executor.ask(client, "processing")
+    info = executor.ask(client, "identity")
+    if not info.get("workers"):
+        raise executor.ClusterLostError(f"no Dask worker is left at {executor.address_of(client)}")
+    where = {key: worker for worker, keys in (processing or {}).items() for key in keys}
+    return {f: where[f.key] for f in futures if f.key in where}
 
 
 @dataclass(frozen=True)
@@ -164,14 +220,14 @@ def _settings(spec: CampaignSpec, values: Mapping[str, Any]) -> tuple[dict[str, 
 
 
 def _task(spec: CampaignSpec, run: int, overrides: dict[str, Any], step: float | None, algorithm: str,
-          keep_trajectory: bool = True) -> Task:
+          keep_trajectory: bool = True, step_timeout: float | None = None) -> Task:
     record = set(RECORD) if spec.attitude_metrics else set()
     record |= {m.signal for m in spec.extra_metrics} | set(spec.trajectory_signals)
     trajectory = ((spec.trajectory_signals, spec.trajectory_every)
                   if spec.trajectory_signals and keep_trajectory else None)
     return Task(run, overrides, spec.stop_time, step, algorithm, tuple(sorted(record)), spec.attitude_metrics,
                 tuple((m.name, m.signal, m.stat, m.after) for m in spec.extra_metrics), trajectory,
-                spec.renew_after)
+                spec.renew_after, step_timeout)
 
 
 def reference_key(step: float | None, algorithm: str) -> str:
@@ -187,8 +243,10 @@ def _stopping() -> None:
         raise _StoppedError
 
 
-def _wait(futures: Sequence[Any], timeout: float = 0.2) -> set[Any]:
-    """The futures done within ``timeout`` (possibly none), after checking the stop flag."""
+def _wait(futures: Sequence[Any], timeout: float = 0.2, client: Any = None) -> set[Any]:
+    """The futures done within ``timeout`` (possibly none), after checking the stop flag.
+    Futures cancelled under the campaign (the scheduler is gone) are
+    :class:`~quadfmu.studies.campaign.executor.ClusterLostError`."""
     from distributed import wait
 
     _stopping()
@@ -196,17 +254,26 @@ def _wait(futures: Sequence[Any], timeout: float = 0.2) -> set[Any]:
         return set(wait(list(futures), timeout=timeout, return_when="FIRST_COMPLETED").done)
     except TimeoutError:
         return set()
+    except Exception as err:  # FuturesCancelledError, a closed client: the cluster is gone
+        _stopping()
+        where = executor.address_of(client) if client is not None else "the scheduler"
+        raise executor.ClusterLostError(f"the connection to the Dask scheduler at {where} was lost "
+                                        f"({type(err).__name__})") from None
 
 
 def run_campaign(spec: CampaignSpec, out: Path, workers: int | None = None, scheduler: str | None = None,
                  resume: bool = False, stream: Any = None,
                  log: Callable[[str], None] | None = None, client: Any = None, force: bool = False,
-                 repair: bool = False) -> Outcome:
+                 repair: bool = False, run_timeout: float | None = None,
+                 step_timeout: float | None = STEP_TIMEOUT) -> Outcome:
     """Run (or finish) a campaign into ``out``; see the module docstring. ``client``: an
-    open ``distributed.Client`` to use instead of ``workers`` or ``scheduler``."""
+    open ``distributed.Client`` to use instead of ``workers`` or ``scheduler``.
+    ``run_timeout``: the seconds a run may take (default :func:`run_deadline` of the spec):
+    past it with no result its worker is taken as stalled, the run goes to another worker
+    once, then is recorded as failed; ``step_timeout``: one FMU call on a worker."""
     with stop_on_signals(again=False):
         outcome = _run_campaign(spec, Path(out), workers, scheduler, resume, stream, log, client, force,
-                                repair)
+                                repair, (run_timeout, step_timeout))
         if STOP[0] and not outcome.interrupted:  # a signal during the summary: the table is whole
             outcome.interrupted, outcome.signum = True, STOP[0]
         return outcome
@@ -214,7 +281,7 @@ def run_campaign(spec: CampaignSpec, out: Path, workers: int | None = None, sche
 
 def _run_campaign(spec: CampaignSpec, out: Path, workers: int | None, scheduler: str | None, resume: bool,
                   stream: Any, log: Callable[[str], None] | None, client: Any, force: bool,
-                  repair: bool) -> Outcome:
+                  repair: bool, timeouts: Timeouts = (None, STEP_TIMEOUT)) -> Outcome:
     log = log or (lambda text: print(text, flush=True))
     started = time.perf_counter()
     # -- every check before anything is made or started -----------------------------------
@@ -228,15 +295,16 @@ def _run_campaign(spec: CampaignSpec, out: Path, workers: int | None, scheduler:
             client = opened = executor.connect(address)
     try:
         return _run_connected(spec, out, workers, scheduler, resume, stream, log, client, force, repair,
-                              started)
+                              started, timeouts)
     finally:
         if opened is not None:
-            opened.close()
+            with contextlib.suppress(Exception):
+                opened.close(timeout=executor.ANSWER_TIMEOUT)
 
 
 def _run_connected(spec: CampaignSpec, out: Path, workers: int | None, scheduler: str | None, resume: bool,
                    stream: Any, log: Callable[[str], None], client: Any, force: bool, repair: bool,
-                   started: float) -> Outcome:
+                   started: float, timeouts: Timeouts = (None, STEP_TIMEOUT)) -> Outcome:
     if client is None:
         n_workers = workers if workers is not None else (os.cpu_count() or 1)
     else:
@@ -281,7 +349,7 @@ def _run_connected(spec: CampaignSpec, out: Path, workers: int | None, scheduler
             if lock.stale:
                 log(f"note: {outdir.lock} was left by {lock.stale}, which is no longer running; taken over")
             outcome = _run_locked(spec, out, outdir, store, stored, digest, total, workers, scheduler, client,
-                                  stream, log, repair, started)
+                                  stream, log, repair, started, timeouts)
         if created and outcome.interrupted and not outcome.table.num_rows:
             _remove_if_empty(out, outdir, store)
         return outcome
@@ -305,7 +373,8 @@ def _remove_if_empty(out: Path, outdir: OutputDir, store: RunStore) -> None:
 def _run_locked(spec: CampaignSpec, out: Path, outdir: OutputDir, store: RunStore,
                 stored: dict[str, Any] | None, digest: str, total: int, workers: int | None,
                 scheduler: str | None, client: Any, stream: Any,
-                log: Callable[[str], None], repair: bool, started: float) -> Outcome:
+                log: Callable[[str], None], repair: bool, started: float,
+                timeouts: Timeouts = (None, STEP_TIMEOUT)) -> Outcome:
     from quadfmu.studies.campaign.metrics import status_of
     from quadfmu.studies.campaign.samplers import master_pairs, points
 
@@ -331,6 +400,7 @@ def _run_locked(spec: CampaignSpec, out: Path, outdir: OutputDir, store: RunStor
     failed = 0
     try:
         _stopping()
+        deadlines = Deadlines(run_deadline(spec, timeouts[0]), timeouts[1])
         with cluster(workers, scheduler, client) as client:
             _stopping()
             data, sha = ship(client, spec.system)
@@ -338,31 +408,83 @@ def _run_locked(spec: CampaignSpec, out: Path, outdir: OutputDir, store: RunStor
             log(f"  Dask: {n} worker(s) at {client.scheduler.address}")
             references = dict(meta.get("references") or {})
             if spec.attitude_metrics:
-                references = _references(client, data, sha, spec, master_pairs(spec), references)
+                references = _references(client, data, sha, spec, master_pairs(spec), references, deadlines)
                 meta["references"] = references
                 store.write_meta(meta)
             pending = (p for p in points(spec) if p.run not in done)
             inflight: dict[Any, Point] = {}
             window = IN_FLIGHT * max(n, 1)
+            tries: dict[int, int] = {}
+
+            def submit(p: Point, avoid: str | None = None) -> None:
+                overrides, step, algorithm = _settings(spec, p.values)
+                task = _task(spec, p.run, overrides, step, algorithm,
+                             step_timeout=deadlines.step_timeout)
+                tries[p.run] = tries.get(p.run, 0) + 1
+                key = f"run-{digest[:8]}-{p.run}" + (f"-try{tries[p.run]}" if tries[p.run] > 1 else "")
+                others = None
+                if avoid is not None:
+                    others = [w for w in executor.ask(client, "identity").get("workers", {}) if w != avoid]
+                placed = {"workers": others, "allow_other_workers": False} if others else {}
+                inflight[client.submit(run_campaign_task, data, sha, task, retries=RETRIES, pure=False,
+                                       key=key, **placed)] = p
 
             def top_up() -> None:
                 while len(inflight) < window:
                     p = next(pending, None)
                     if p is None:
                         return
-                    overrides, step, algorithm = _settings(spec, p.values)
-                    task = _task(spec, p.run, overrides, step, algorithm)
-                    inflight[client.submit(run_campaign_task, data, sha, task, retries=RETRIES, pure=False,
-                                           key=f"run-{digest[:8]}-{p.run}")] = p
+                    submit(p)
+
+            def retry(future: Any, p: Point, worker: str | None, said: str) -> None:
+                """A run whose worker stopped answering: run again elsewhere once, then recorded
+                as failed."""
+                nonlocal failed
+                executor.cancel(client, [future])
+                if tries.get(p.run, 1) < 2:
+                    log(f"note: {said}; run again on another worker")
+                    submit(p, avoid=worker)
+                    return
+                log(f"note: {said} again; recorded as failed")
+                row = {"run": p.run, "seed": p.seed, **p.values, "error": said, "wall_s": math.nan,
+                       "diverged": True, **{m: math.nan for m in metric_columns(spec)}}
+                row["status"] = "failed"
+                failed += 1
+                store.add(row)
+                outcome.ran += 1
+                progress(outcome.ran, failed)
+
+            def stalled() -> None:
+                """No result for the deadline: each run a worker holds is retried; the
+                scheduler's silence ends the campaign."""
+                for future, worker in _stalled(client, list(inflight)).items():
+                    p = inflight.pop(future)
+                    retry(future, p, worker, f"run {p.run}: no result within {deadlines.seconds:g} s (--run-"
+                                             f"timeout) from worker {worker} (stopped, or the run hangs)")
+                deadlines.progressed()
+
+            def unfetched(future: Any, p: Point) -> None:
+                holders = executor.ask(client, "who_has", keys=[future.key]).get(future.key) or [None]
+                retry(future, p, holders[0], f"run {p.run}: its result did not come within "
+                                             f"{FETCH_TIMEOUT:g} s from worker {holders[0]} (stopped)")
 
             progress = Progress(todo, stream)
             progress(0)
             top_up()
             try:
                 while inflight:
-                    for future in _wait(inflight):
+                    finished = _wait(inflight, client=client)
+                    if finished:
+                        deadlines.progressed()
+                    elif deadlines.expired():
+                        stalled()
+                    for future in finished:
                         p = inflight.pop(future)
-                        row = _row(future, p, spec)
+                        try:
+                            row = _row(future, p, spec)
+                        except _UnfetchedError:
+                            unfetched(future, p)
+                            continue
                         _stopping()  # a run cancelled by the stop is not a failed run
                         _, step, algorithm = _settings(spec, p.values)
                         ref = references.get(reference_key(step, algorithm))
@@ -377,11 +499,14 @@ def _run_locked(spec: CampaignSpec, out: Path, outdir: OutputDir, store: RunStor
                     top_up()
             finally:
                 if inflight:
-                    with contextlib.suppress(Exception):
-                        client.cancel(list(inflight))
+                    executor.cancel(client, list(inflight))
             progress(outcome.ran, failed, final=True)
     except _StoppedError:
         outcome.interrupted, outcome.signum = True, STOP[0]
+    except executor.ClusterLostError as err:
+        kept = store.consolidate().num_rows
+        raise executor.ClusterLostError(f"{err}; {kept} of {total} runs are in {store.final}: run the same "
+                                        "command with --resume to finish") from None
     finally:
         outcome.table = store.consolidate()
     outcome.wall = time.perf_counter() - started
@@ -417,11 +542,23 @@ def _write_text(path: Path, text: str) -> None:
         raise
 
 
+class _UnfetchedError(Exception):
+    """A finished run whose result does not come (the worker holding it stopped answering)."""
+
+
+FETCH_TIMEOUT = 2 * executor.ANSWER_TIMEOUT
+"""Seconds a finished run's result has to arrive from its worker."""
+
+
 def _row(future: Any, p: Point, spec: CampaignSpec) -> dict[str, Any]:
     """The table row of a finished task; a task that raised (a worker lost too often, a bug)
-    is a failed run with that error."""
+    is a failed run with that error. A result that does not arrive within FETCH_TIMEOUT
+    (its worker stopped) is :class:`_UnfetchedError`."""
     try:
-        got = future.result()
+        got = future.result(timeout=FETCH_TIMEOUT)
+    except TimeoutError:
+        _stopping()
+        raise _UnfetchedError from None
     except Exception as err:  # KilledWorker and the like: recorded, never fatal
         got = {"run": p.run, "error": f"{type(err).__name__}: {err}".splitlines()[0], "wall_s": math.nan,
                "diverged": True, **{m: math.nan for m in metric_columns(spec)}}
@@ -431,7 +568,8 @@ def _row(future: Any, p: Point, spec: CampaignSpec) -> dict[str, Any]:
 
 
 def _references(client: Any, data: Any, sha: str, spec: CampaignSpec,
-                pairs: Sequence[tuple[float | None, str]] | None, known: dict[str, Any]) -> dict[str, Any]:
+                pairs: Sequence[tuple[float | None, str]] | None, known: dict[str, Any],
+                deadlines: Deadlines | None = None) -> dict[str, Any]:
     """The metrics of the reference run (fixed setting, no robust term) per step and algorithm."""
     from quadfmu.studies.campaign.samplers import points
 
@@ -441,13 +579,24 @@ def _references(client: Any, data: Any, sha: str, spec: CampaignSpec,
         pairs = list(dict.fromkeys(_settings(spec, p.values)[1:] for p in points(spec)))
     by_key = {reference_key(step, alg): (step, alg) for step, alg in pairs}
     missing = {k: v for k, v in by_key.items() if k not in known}
+    deadlines = deadlines or Deadlines(run_deadline(spec))
     futures = {client.submit(run_campaign_task, data, sha,
-                             _task(spec, -1, {**spec.fixed, **spec.reference}, step, alg, False),
+                             _task(spec, -1, {**spec.fixed, **spec.reference}, step, alg, False,
+                                   step_timeout=deadlines.step_timeout),
                              pure=False, retries=RETRIES): k
                for k, (step, alg) in missing.items()}
     out = dict(known)
+    deadlines.progressed()
     while futures:
-        for f in _wait(futures):
+        finished = _wait(futures, client=client)
+        if finished:
+            deadlines.progressed()
+        elif deadlines.expired():
+            _stalled(client, list(futures))  # the scheduler answers, a worker is left
+            raise executor.ClusterLostError(
+                f"the reference runs gave no result within {deadlines.seconds:g} s (--run-timeout): their "
+                "workers stopped or the runs hang")
+        for f in finished:
             k = futures.pop(f)
             got = f.result()
             out[k] = {"step": by_key[k][0], "algorithm": by_key[k][1], "error": got["error"],
@@ -473,6 +622,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--force", action="store_true",
                         help="write into a folder holding files this tool did not write (never replaced or "
                              "deleted), and run a campaign beyond the size bounds")
+    parser.add_argument("--run-timeout", type=time_limit, default=None, metavar="S",
+                        help="seconds a run may go without a result before its worker is taken as stalled: "
+                             "the run goes to another worker once, then is recorded as failed; a scheduler "
+                             "that stops answering ends the campaign (exit 1) (default: "
+                             f"{RUN_ALLOWANCE:g} s + {STEP_BOUND * 1e3:.1f} ms per step of the spec's runs)")
+    parser.add_argument("--step-timeout", type=time_limit, default=STEP_TIMEOUT, metavar="S",
+                        help="wall-time limit of one FMU call on a worker: a run past it is a failed run "
+                             f"naming the component, the call and the time (default {STEP_TIMEOUT:g})")
     parser.add_argument("--system", default=None, metavar="SSP",
                         help="run this .ssp instead of the spec's [campaign] system")
 
@@ -484,7 +641,8 @@ def run(args: argparse.Namespace) -> int:
         spec = load(args.spec, args.system)
         out = Path(args.output_dir) if args.output_dir else Path(f"campaign-{Path(args.spec).stem}")
         outcome = run_campaign(spec, out, args.workers, args.scheduler, args.resume, force=args.force,
-                               repair=args.repair)
+                               repair=args.repair, run_timeout=args.run_timeout,
+                               step_timeout=args.step_timeout)
         signum = outcome.signum or STOP[0]
     if outcome.interrupted or signum:
         if not out.exists():

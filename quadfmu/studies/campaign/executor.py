@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from quadfmu.models.errors import QuadFmuError
+from quadfmu.models.errors import QuadFmuError, SimulationError
 
 RETRIES = 2
 """Dask retries of a task whose worker raised outside the run (a run's own failure is a result)."""
@@ -39,6 +39,40 @@ RETRIES = 2
 
 class ClusterError(QuadFmuError):
     """The Dask cluster could not be started or reached."""
+
+
+class ClusterLostError(SimulationError):
+    """The cluster stopped answering during the campaign (the scheduler is gone or silent, no
+    worker is left): the runs done are kept, the command ends (exit 1) in bounded time."""
+
+
+ANSWER_TIMEOUT = 5.0
+"""Seconds the scheduler has to answer a question of the campaign (which worker runs what,
+a cancellation) before it is taken as gone."""
+
+
+def ask(client: Any, method: str, *args: Any, **kwargs: Any) -> Any:
+    """A call to the scheduler (``client.scheduler.<method>``) within ANSWER_TIMEOUT, or
+    :class:`ClusterLostError`."""
+    try:
+        return client.sync(getattr(client.scheduler, method), *args, callback_timeout=ANSWER_TIMEOUT,
+                           **kwargs)
+    except Exception as err:  # noqa: BLE001 - a closed comm, a timeout: no scheduler to speak to
+        raise ClusterLostError(f"the Dask scheduler at {address_of(client)} stopped answering "
+                               f"(no reply within {ANSWER_TIMEOUT:g} s: {type(err).__name__})") from None
+
+
+def address_of(client: Any) -> str:
+    try:
+        return str(client.scheduler.address)
+    except Exception:  # noqa: BLE001 - a client already closed
+        return "?"
+
+
+def cancel(client: Any, futures: Sequence[Any]) -> None:
+    """Cancel ``futures`` within ANSWER_TIMEOUT; a scheduler that does not answer is left."""
+    with contextlib.suppress(Exception):
+        client.sync(client._cancel, list(futures), callback_timeout=ANSWER_TIMEOUT)
 
 
 MAX_WORKERS = 1024
@@ -146,7 +180,10 @@ def cluster(workers: int | None = None, scheduler: str | None = None, client: An
     ``DASK_SCHEDULER_ADDRESS``), else to a new LocalCluster of ``workers`` single-threaded
     process workers (default: one per core). The LocalCluster is closed on exit, and its
     workers' temporary files (kept in one folder of ours) removed; an existing cluster is
-    left running."""
+    left running. Closing is bounded in time, also with a worker that no longer answers.
+    A worker that stops answering is the campaign's to notice (its runs' deadline,
+    :mod:`quadfmu.studies.campaign.command`), not the scheduler's ``worker-ttl``: removing
+    such a worker would lose the system scattered to it, and every later run with it."""
     if client is not None:
         yield client
         return
@@ -159,7 +196,8 @@ def cluster(workers: int | None = None, scheduler: str | None = None, client: An
         try:
             yield client
         finally:
-            client.close()
+            with contextlib.suppress(Exception):
+                client.close(timeout=ANSWER_TIMEOUT)
         return
     n = workers if workers is not None else (os.cpu_count() or 1)
     # the workers' local directories (and what they unpack) go into a folder of this cluster's
@@ -175,17 +213,44 @@ def cluster(workers: int | None = None, scheduler: str | None = None, client: An
         try:
             yield client
         finally:
-            client.close()
-            local.close()
+            with contextlib.suppress(Exception):
+                client.close(timeout=ANSWER_TIMEOUT)
+            _close_local(local)
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
+
+
+def _close_local(local: Any) -> None:
+    """Close a LocalCluster in bounded time: a worker process that no longer answers (stopped)
+    is killed (SIGKILL ends a stopped process too)."""
+    processes = []
+    for worker in list(getattr(local, "workers", {}).values()):
+        process = getattr(getattr(worker, "process", None), "process", None)  # Nanny -> AsyncProcess
+        pid = getattr(process, "pid", None)
+        if pid is not None:
+            processes.append(pid)
+    try:
+        local.close(timeout=4 * ANSWER_TIMEOUT)
+    except Exception:  # noqa: BLE001,S110 - what is left is killed below
+        pass
+    import signal
+
+    for pid in processes:
+        with contextlib.suppress(OSError):
+            os.kill(pid, 0)
+            os.kill(pid, signal.SIGKILL)
 
 
 def ship(client: Any, ssp: Path) -> tuple[Any, str]:
     """Scatter the system's bytes to every worker; returns (future, sha256)."""
     data = Path(ssp).read_bytes()
     digest = hashlib.sha256(data).hexdigest()
-    future = client.scatter(data, broadcast=True, hash=False)
+    try:
+        future = client.scatter(data, broadcast=True, hash=False, timeout=12 * ANSWER_TIMEOUT)
+    except Exception as err:  # noqa: BLE001 - a worker or scheduler that does not answer
+        raise ClusterLostError(f"the system could not be sent to the Dask workers at {address_of(client)} "
+                               f"within {12 * ANSWER_TIMEOUT:g} s ({type(err).__name__}): a worker or the "
+                               "scheduler does not answer") from None
     return future, digest
 
 
@@ -251,6 +316,8 @@ class Task:
     extra_metrics: tuple[tuple[str, str, str, float], ...] = ()
     trajectory: tuple[tuple[str, ...], int] | None = None
     renew_after: int = 500
+    step_timeout: float | None = None
+    """Wall-time limit of one FMU call on the worker (a run past it is a failed run)."""
 
 
 def run_campaign_task(ssp_bytes: bytes, digest: str, task: Task) -> dict[str, Any]:
@@ -265,7 +332,8 @@ def run_campaign_task(ssp_bytes: bytes, digest: str, task: Task) -> dict[str, An
     started = time.perf_counter()
     try:
         result = session.run(task.overrides, stop_time=task.stop_time, step=task.step,
-                             algorithm=task.algorithm, record=task.record, origin="the campaign's")
+                             algorithm=task.algorithm, record=task.record, origin="the campaign's",
+                             step_timeout=task.step_timeout)
     except SimulationError as err:
         result = err.result if isinstance(err.result, Result) else None
         error = str(err).splitlines()[0]
