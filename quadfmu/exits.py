@@ -30,6 +30,9 @@ from quadfmu.models.errors import QuadFmuError, SimulationError
 
 OK, FAILED, BAD_INPUT, INCOMPLETE, SIGINT, SIGTERM = 0, 1, 2, 3, 130, 143
 
+_DISK_ERRNOS = frozenset({28, 122, 30, 27})
+"""ENOSPC, EDQUOT, EROFS, EFBIG: a write refused by the disk."""
+
 
 def exit_code(err: BaseException) -> int:
     """The exit code of an error that ended a command."""
@@ -50,6 +53,11 @@ def describe(err: BaseException) -> str:
         return str(err)
     if isinstance(err, OSError) and getattr(err, "filename", None):
         return f"{err.filename}: {err.strerror or err}"
+    if isinstance(err, OSError) and err.errno in _DISK_ERRNOS:  # a write without its path: where it may be
+        import tempfile
+
+        return (f"{err.strerror or err} (while writing; temporary files go to {tempfile.gettempdir()}, "
+                "the outputs where the command was told)")
     if isinstance(err, KeyboardInterrupt):
         return "interrupted"
     text = str(err).splitlines()[0] if str(err) else ""

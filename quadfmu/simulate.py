@@ -35,6 +35,10 @@ class OutputPathError(QuadFmuError):
     """``--output`` or ``--plot`` names a place the run cannot or must not write."""
 
 
+class PlotWriteError(SimulationError):
+    """The plot could not be written after the run (a full disk): the results file is complete."""
+
+
 def run_simulation(args: argparse.Namespace, overrides: Mapping[str, str], stop: float,
                    step: float, record: list[str] | None,
                    progress: Callable[[int, int], None] | None, default_ssp: Path,
@@ -45,6 +49,10 @@ def run_simulation(args: argparse.Namespace, overrides: Mapping[str, str], stop:
     with stop_on_signals():
         ssp = None if args.engine == "direct" else Path(args.ssp or default_ssp)
         reads = [p for p in (ssp, args.plant) if p is not None]
+        if args.plant is not None:
+            from quadfmu.fmi.checks import check_input_file
+
+            check_input_file(args.plant, "--plant")
         output = check_output(args.output, "--output", OUTPUT_FORMATS, reads)
         plot = None
         if args.plot:
@@ -65,7 +73,8 @@ def _run(args: argparse.Namespace, overrides: Mapping[str, str], stop: float, st
          record: list[str] | None, progress: Callable[[int, int], None] | None,
          ssp: Path | None, output: Path, plot: Path | None, system: str) -> int:
     from quadfmu.models.scenario import scenario_for
-    from quadfmu.results.files import partial_path, writer_for
+    from quadfmu.results.errors import ResultsWriteError
+    from quadfmu.results.files import ResultsKeptError, partial_path, writer_for
 
     keep: Iterable[str] | None = ()
     if plot is not None:  # the stand's plot draws a few columns; the flight's, every one
@@ -102,6 +111,11 @@ def _run(args: argparse.Namespace, overrides: Mapping[str, str], stop: float, st
                             messages_file=getattr(args, "log_file", None))
     except (SimulationError, Interrupted) as err:
         failure = err
+    except ResultsWriteError as err:  # the run went, its file could not be finished or put in place
+        if not recorder.rows:
+            raise
+        _end_progress_line(progress)
+        raise ResultsKeptError(str(err)) from None
     run_wall = time.perf_counter() - started
     if STOP[0] and not isinstance(failure, Interrupted) and recorder.partial is not None:
         # a second Ctrl-C raised inside an FMU call comes back as that FMU's error: it was
@@ -157,6 +171,11 @@ def check_output(path: str | Path, flag: str, formats: Iterable[str],
     (``reads``: the SSP, an FMU, another output), or a folder it cannot create files in."""
     target = Path(path)
     formats = tuple(formats)
+    try:
+        str(target).encode("utf-8")
+    except UnicodeEncodeError:
+        raise OutputPathError(f"{flag} {os.fsencode(target)!r}: the name is not valid UTF-8 (the results "
+                              "files and their metadata need UTF-8 paths); choose another name") from None
     if target.is_dir():
         raise OutputPathError(f"{flag} {path} is a directory")
     if target.exists() and not target.is_file():
@@ -179,7 +198,36 @@ def check_output(path: str | Path, flag: str, formats: Iterable[str],
     except OSError as err:
         raise OutputPathError(f"{flag} {path}: cannot create files in {folder}: "
                               f"{err.strerror or err}") from None
+    problem = replace_problem(target)
+    if problem is not None:
+        raise OutputPathError(f"{flag} {path}: the finished file could not be put in its place: {problem}")
     return target
+
+
+def replace_problem(target: Path) -> str | None:
+    """Why renaming a new file onto ``target`` would fail, found without touching it, or None:
+    an immutable file or one on a read-only file system (it cannot be opened for writing:
+    EPERM, EROFS; a mere read-only mode is no obstacle to the rename), or a mount point of its
+    own (a bind-mounted file: EBUSY)."""
+    if not target.is_file():
+        return None
+    import errno
+
+    try:
+        os.close(os.open(target, os.O_WRONLY | os.O_NONBLOCK))
+    except OSError as err:
+        if err.errno in (errno.EPERM, errno.EROFS):
+            what = "immutable" if err.errno == errno.EPERM else "on a read-only file system"
+            return f"{target} is {what} ({err.strerror})"
+    real = os.path.realpath(target)
+    try:
+        with open("/proc/self/mountinfo", encoding="utf-8", errors="replace") as mounts:
+            points = {line.split()[4].replace("\\040", " ") for line in mounts if len(line.split()) > 4}
+    except OSError:
+        return None
+    if real in points:
+        return f"{target} is a mount point of its own (a bind-mounted file cannot be replaced)"
+    return None
 
 
 def _same_file(a: Path, b: Path) -> bool:
@@ -213,6 +261,8 @@ def _draw(result: Any, plot: Path, scenario: Any, system: str) -> None:
             plot_run(result, tmp, scenario=scenario)
         os.chmod(tmp, 0o644)
         os.replace(tmp, plot)
+    except OSError as err:
+        raise PlotWriteError(f"--plot {plot}: cannot write it: {err.strerror or err}") from None
     finally:
         tmp.unlink(missing_ok=True)
 

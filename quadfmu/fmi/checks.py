@@ -206,3 +206,44 @@ def preflight(components: list[Any], system: Any, values: Mapping[str, Mapping[s
                                  start, algorithm):
         warn(text)
 
+
+
+def not_a_file(path: Any) -> str | None:
+    """What keeps ``path`` from being read as an input file (an FMU, an SSP), in words, or
+    None for a regular file: missing, a folder, a FIFO, a device, a socket."""
+    import os
+    import stat
+    from pathlib import Path
+
+    try:
+        mode = os.stat(Path(path)).st_mode
+    except FileNotFoundError:
+        return "does not exist"
+    except OSError as err:
+        return f"cannot be read: {err.strerror or err}"
+    if stat.S_ISREG(mode):
+        return None
+    kinds = ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
+             (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+             (stat.S_ISSOCK, "a socket"))
+    kind = next((name for test, name in kinds if test(mode)), "not a regular file")
+    return f"is {kind}, not a file"
+
+
+def check_input_file(path: Any, flag: str) -> None:
+    """Refuse an input that is not a regular file, naming what it is (:func:`not_a_file`)."""
+    problem = not_a_file(path)
+    if problem is not None:
+        raise InputFileError(f"{flag} {path} {problem}")
+
+
+class InputFileError(QuadFmuError):
+    """An input named on the command line is not a file that can be read."""
+
+
+def check_experiment(start: float, stop: float, step: float, where: str) -> None:
+    """Refuse a start time, stop time or step that is not a finite number, naming it and where
+    it came from (an SSD's DefaultExperiment, the command line)."""
+    for name, value in (("start time", start), ("stop time", stop), ("step", step)):
+        if not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ParameterError(f"the {name} {value!r} ({where}) is not a finite number of seconds")

@@ -30,7 +30,7 @@ from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
-from quadfmu.fmi.checks import preflight
+from quadfmu.fmi.checks import check_experiment, preflight
 from quadfmu.fmi.contract import MODE, ContractError, check_model_description, plant_parameter, unit_warning
 from quadfmu.fmi.instance import (
     FLOAT_TYPES,
@@ -237,6 +237,7 @@ def _timing(system: SystemSpec, ssp: str | Path, start_time: float | None, stop_
     if stop is None or h is None:
         raise SspError(f"{ssp}: no stop time or step size in its DefaultExperiment; "
                        "give --stop-time and --step")
+    check_experiment(t0, stop, h, f"given, or in {ssp}'s DefaultExperiment")
     return t0, stop, h, step_count(t0, stop, h)
 
 

@@ -20,6 +20,7 @@ parameters, the project version).
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
@@ -35,6 +36,7 @@ import numpy as np
 import pyarrow as pa
 
 import quadfmu
+from quadfmu.models.errors import SimulationError
 from quadfmu.results.errors import ResultsFileError, ResultsWriteError
 
 FORMATS = (".csv", ".parquet")
@@ -52,6 +54,11 @@ _META_FIELDS = ("engine", "algorithm", "step", "start_time", "stop_time", "recor
 
 _ROW_GROUP_ROWS = 16384
 """Rows per Parquet row group (chunks are gathered up to this)."""
+
+
+class ResultsKeptError(SimulationError, ResultsWriteError):
+    """A run's file could not be put in place at the end; the message says where its rows are
+    kept (exit 1: the run went, nothing it computed is lost)."""
 
 
 def partial_path(target: str | Path) -> Path:
@@ -111,13 +118,38 @@ class _FileWriter:
         raise NotImplementedError
 
     def close(self, partial: str | None) -> Path:
+        """Finish the file and rename it into place (``NAME.partial.EXT`` for a ``partial``
+        one). A file that cannot be renamed into place keeps its rows: it goes to
+        ``NAME.partial.EXT`` instead (a CSV with a ``# partial:`` line saying why), or stays
+        where it was written; :class:`ResultsKeptError` says where."""
         assert self.tmp is not None, "close() before open()"
         final = self.target if partial is None else partial_path(self.target)
         self._close(partial)
         os.chmod(self.tmp, 0o666 & ~_UMASK)
-        os.replace(self.tmp, final)
+        try:
+            os.replace(self.tmp, final)
+        except OSError as err:
+            kept = self._keep(final, err)
+            self.tmp = None  # nothing for discard() to remove: the rows are in ``kept``
+            raise ResultsKeptError(f"{err.strerror or err}; the rows are kept in {kept}") from None
         self.tmp = None
         return final
+
+    def _keep(self, final: Path, err: OSError) -> Path:
+        """Where the finished temporary file goes when it cannot be renamed to ``final``."""
+        assert self.tmp is not None
+        fallback = partial_path(self.target)
+        if fallback != final:
+            if self.target.suffix.lower() == ".csv":
+                with contextlib.suppress(OSError), open(self.tmp, "a", encoding="utf-8") as fh:
+                    fh.write(f"{PARTIAL_PREFIX}complete, but could not be renamed to {final}: "
+                             f"{_one_line(err.strerror or str(err))}\n")
+            try:
+                os.replace(self.tmp, fallback)
+                return fallback
+            except OSError:
+                pass
+        return self.tmp
 
     def discard(self) -> None:
         try:

@@ -952,11 +952,13 @@ def _check_contract(candidate: str | Path, base: Mapping[str, Any],
     """Fill the contract part of ``report``; return the parameters the candidate lacks."""
     from fmpy import read_model_description
 
+    from quadfmu.fmi.checks import not_a_file
     from quadfmu.fmi.contract import check_model_description
 
     path = Path(candidate)
-    if not path.is_file():
-        report.mismatches.append(f"{path} does not exist")
+    problem = not_a_file(path)
+    if problem is not None:
+        report.mismatches.append(f"{path} {problem}")
         return frozenset()
     try:
         md = read_model_description(str(path), validate=False)

@@ -17,6 +17,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import pyarrow.parquet as pq
 import pytest
@@ -368,3 +369,148 @@ def test_a_double_ctrl_c_on_simulate_leaves_nothing(built, tmp_path):
         left = sorted(p.name for p in tmpdir.iterdir())
         assert_clean(Run(proc.returncode, out, err, left), 130, "interrupted")
         assert not list(tmp_path.glob(".r*.tmp"))
+
+
+# -- a cluster that stops answering (issue 29) ----------------------------------------------
+def _workers_of(proc: subprocess.Popen) -> list:
+    """The local cluster's worker processes (spawned children of the command), alive."""
+    import psutil
+
+    found = []
+    for child in psutil.Process(proc.pid).children(recursive=True):
+        try:
+            if "spawn" in " ".join(child.cmdline()) and child.status() != psutil.STATUS_ZOMBIE:
+                found.append(child)
+        except psutil.Error:
+            continue
+    return found
+
+
+def _start_campaign(base: Path, path: Path, out: str, *args: str) -> subprocess.Popen:
+    tmpdir = base / "TMPDIR"
+    tmpdir.mkdir(exist_ok=True)
+    env = {**os.environ, "TMPDIR": str(tmpdir), "PYTHONUNBUFFERED": "1"}
+    logs = base / f"{out}.log"
+    return subprocess.Popen([sys.executable, "-m", "quadfmu.cli", "campaign", str(path), "--output-dir", out,
+                             *args], cwd=base, env=env, stdout=open(logs, "w"), stderr=subprocess.STDOUT,
+                            text=True)
+
+
+def _ended(proc: subprocess.Popen, base: Path, out: str, timeout: float) -> Run:
+    try:
+        proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        pytest.fail(f"the campaign did not end within {timeout} s: {(base / f'{out}.log').read_text()[-3000:]}")
+    text = (base / f"{out}.log").read_text()
+    return Run(proc.returncode, text, "", sorted(p.name for p in (base / "TMPDIR").iterdir()))
+
+
+def _stop_one_worker(base: Path, out: str, proc: subprocess.Popen) -> Any:
+    deadline = time.monotonic() + 240
+    while True:
+        workers = _workers_of(proc)
+        if len(workers) >= 2 and list((base / out / "runs").glob("part-*.parquet")):
+            workers[0].send_signal(signal.SIGSTOP)
+            return workers[0]
+        assert proc.poll() is None, (base / f"{out}.log").read_text()
+        assert time.monotonic() < deadline, "no runs within 240 s"
+        time.sleep(0.05)
+
+
+def test_a_stopped_worker_costs_a_rerun_not_the_campaign(finished):
+    base, path, reference = finished
+    out = "stopped-worker"
+    proc = _start_campaign(base, path, out, "--workers", "2", "--run-timeout", "5")
+    stopped = None
+    try:
+        stopped = _stop_one_worker(base, out, proc)
+        run = _ended(proc, base, out, timeout=300)
+    finally:
+        if stopped is not None and stopped.is_running():
+            stopped.kill()
+        if proc.poll() is None:
+            proc.kill()
+    assert_clean(run, 0, "wrote")
+    assert table(base / out).equals(reference)  # every run, as without the stall
+
+
+def test_ctrl_c_ends_a_campaign_whose_worker_is_stopped(finished):
+    base, path, _ = finished
+    out = "stopped-worker-int"
+    proc = _start_campaign(base, path, out, "--workers", "2")
+    stopped = None
+    try:
+        stopped = _stop_one_worker(base, out, proc)
+        time.sleep(2)
+        proc.send_signal(signal.SIGINT)
+        sent = time.monotonic()
+        run = _ended(proc, base, out, timeout=120)
+        took = time.monotonic() - sent
+    finally:
+        if stopped is not None and stopped.is_running():
+            stopped.kill()
+        if proc.poll() is None:
+            proc.kill()
+    assert_clean(run, 130, "interrupted by SIGINT", "--resume")
+    assert took < 60
+    assert "failed" not in table(base / out).column("status").to_pylist()
+
+
+@pytest.fixture
+def external_cluster(tmp_path):
+    """A ``dask scheduler`` and one ``dask worker`` of our own, as processes: (scheduler, address)."""
+    import json
+
+    dask = Path(sys.executable).with_name("dask")
+    if not dask.exists():
+        pytest.skip("the dask command is not installed beside this Python")
+    file = tmp_path / "scheduler.json"
+    env = {**os.environ, "TMPDIR": str(tmp_path)}
+    sched = subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                              "--scheduler-file", str(file)], cwd=tmp_path, env=env,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    worker = None
+    try:
+        deadline = time.monotonic() + 60
+        while not file.exists() or not file.read_text().strip():
+            assert time.monotonic() < deadline and sched.poll() is None, "no scheduler within 60 s"
+            time.sleep(0.1)
+        address = json.loads(file.read_text())["address"]
+        worker = subprocess.Popen([str(dask), "worker", "--scheduler-file", str(file), "--nthreads", "1",
+                                   "--nworkers", "1", "--no-dashboard", "--local-directory", str(tmp_path)],
+                                  cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        yield sched, address
+    finally:
+        for p in (worker, sched):
+            if p is not None and p.poll() is None:
+                p.send_signal(signal.SIGCONT)
+                p.kill()
+                p.wait()
+
+
+@pytest.mark.parametrize("how", ["SIGSTOP", "SIGKILL"])
+def test_a_scheduler_that_stops_or_dies_ends_the_campaign_with_a_named_error(built, tmp_path, external_cluster,
+                                                                             how):
+    sched, address = external_cluster
+    path = spec(tmp_path, built.ssp, runs=40)
+    out = "lost"
+    proc = _start_campaign(tmp_path, path, out, "--scheduler", address, "--run-timeout", "5")
+    try:
+        deadline = time.monotonic() + 240
+        while not list((tmp_path / out / "runs").glob("part-*.parquet")):
+            assert proc.poll() is None, (tmp_path / f"{out}.log").read_text()
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
+        sched.send_signal(getattr(signal, how))
+        sent = time.monotonic()
+        run = _ended(proc, tmp_path, out, timeout=120)
+        took = time.monotonic() - sent
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert_clean(run, 1, "Dask scheduler at", "--resume", "runs.parquet")
+    assert "internal error" not in run.text and "CancelledError" not in run.text.split("error:")[-1][:40]
+    assert took < 60
+    assert 0 < table(tmp_path / out).num_rows < 40

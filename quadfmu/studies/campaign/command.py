@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from quadfmu.interrupt import STOP, signal_name, stop_on_signals, time_limit
-from quadfmu.models.errors import QuadFmuError
+from quadfmu.models.errors import QuadFmuError, SimulationError
 from quadfmu.studies.campaign import executor
 from quadfmu.studies.campaign.executor import RETRIES, Task, cluster, run_campaign_task, ship
 from quadfmu.studies.campaign.samplers import Point, total_runs
@@ -199,6 +199,10 @@ def check_size(spec: CampaignSpec, workers: int, force: bool) -> Estimate:
         raise CampaignSizeError(f"{spec.path}: {e.describe()} on {workers} worker(s): {', '.join(over)}; "
                                 "shrink the design, or pass --force to run it all the same")
     return e
+
+
+class SummaryWriteError(SimulationError):
+    """The summary could not be written after the runs (a full disk); the table is whole."""
 
 
 class CampaignSizeError(QuadFmuError):
@@ -516,9 +520,14 @@ def _run_locked(spec: CampaignSpec, out: Path, outdir: OutputDir, store: RunStor
         return outcome
     from quadfmu.studies.campaign.summary import write_summary
 
-    with outdir.staging() as stage:
-        write_summary(spec, stage, outcome.table, meta)
-        outdir.place(stage)
+    try:
+        with outdir.staging() as stage:
+            write_summary(spec, stage, outcome.table, meta)
+            outdir.place(stage)
+    except OSError as err:  # a full disk: the table is whole, the summary is not written
+        raise SummaryWriteError(f"{out}: cannot write the summary (report.md, figures/): "
+                                f"{err.strerror or err}; the {outcome.table.num_rows} runs are in "
+                                f"{store.final}") from None
     meta["finished"] = outcome.table.num_rows >= total
     store.write_meta(meta)
     log(f"wrote {store.final} ({outcome.table.num_rows} runs) and {out / 'report.md'} in "
@@ -634,9 +643,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="run this .ssp instead of the spec's [campaign] system")
 
 
+def _quiet_dask() -> None:
+    """Dask's own log lines (a lost connection's tracebacks, "Couldn't gather keys") off the
+    command's stderr: what they mean is said once, as the campaign's error or note
+    (``--debug`` keeps them)."""
+    import logging
+
+    import distributed  # noqa: F401 - it configures its loggers on import
+
+    for handler in logging.getLogger("distributed").handlers:
+        handler.addFilter(lambda record: record.levelno >= logging.CRITICAL)
+
+
 def run(args: argparse.Namespace) -> int:
     if args.repair and not args.resume:
         raise CampaignDirError("--repair goes with --resume (it repairs a campaign's folder to finish it)")
+    if not getattr(args, "debug", False):
+        _quiet_dask()
     with stop_on_signals(again=False):
         spec = load(args.spec, args.system)
         out = Path(args.output_dir) if args.output_dir else Path(f"campaign-{Path(args.spec).stem}")
