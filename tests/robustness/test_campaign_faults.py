@@ -402,7 +402,8 @@ def _ended(proc: subprocess.Popen, base: Path, out: str, timeout: float) -> Run:
     except subprocess.TimeoutExpired:
         proc.kill()
         proc.wait()
-        pytest.fail(f"the campaign did not end within {timeout} s: {(base / f'{out}.log').read_text()[-3000:]}")
+        log = (base / f"{out}.log").read_text()[-3000:]
+        pytest.fail(f"the campaign did not end within {timeout} s: {log}")
     text = (base / f"{out}.log").read_text()
     return Run(proc.returncode, text, "", sorted(p.name for p in (base / "TMPDIR").iterdir()))
 
@@ -491,8 +492,8 @@ def external_cluster(tmp_path):
 
 
 @pytest.mark.parametrize("how", ["SIGSTOP", "SIGKILL"])
-def test_a_scheduler_that_stops_or_dies_ends_the_campaign_with_a_named_error(built, tmp_path, external_cluster,
-                                                                             how):
+def test_a_scheduler_that_stops_or_dies_ends_the_campaign_with_a_named_error(
+        built, tmp_path, external_cluster, how):
     sched, address = external_cluster
     path = spec(tmp_path, built.ssp, runs=40)
     out = "lost"

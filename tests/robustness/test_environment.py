@@ -34,7 +34,8 @@ def test_a_plant_that_is_no_file_is_named_for_what_it_is(built, tmp_path, kind, 
         os.mkfifo(plant)
     else:
         plant = Path(kind)
-    run = run_cli(["simulate", str(built.ssp), "--plant", str(plant), "--output", "r.csv"], tmp_path, timeout=60)
+    run = run_cli(["simulate", str(built.ssp), "--plant", str(plant), "--output", "r.csv"], tmp_path,
+                  timeout=60)
     assert_clean(run, 2, str(plant), named)
     assert "does not exist" not in run.text
     checked = run_cli(["validate", "--plant", str(plant), "--reference", str(built.fmus["plant"]),
@@ -70,8 +71,8 @@ def test_a_full_disk_while_drawing_the_plot_names_it_and_keeps_the_results(built
 
     monkeypatch.setattr(plotting, "plot_run", full)
     monkeypatch.chdir(tmp_path)
-    code = cli.main(["simulate", str(built.ssp), "--stop-time", "0.05", "--output", "r.csv", "--plot", "p.png",
-                     "--quiet"])
+    code = cli.main(["simulate", str(built.ssp), "--stop-time", "0.05", "--output", "r.csv", "--plot",
+                     "p.png", "--quiet"])
     err = capsys.readouterr().err
     assert code == 1, err
     assert "--plot p.png: cannot write it: No space left on device" in err and "internal error" not in err
@@ -125,7 +126,8 @@ def test_a_rename_that_fails_at_the_end_keeps_the_rows_and_says_where(tmp_path, 
     names, columns, _ = read_columns(kept)
     assert names == ["time", "a"] and list(columns[1]) == [float(k) for k in range(100)]
     if ext == ".csv":
-        assert kept.read_text().splitlines()[-1].startswith(PARTIAL_PREFIX + "complete, but could not be renamed")
+        last = kept.read_text().splitlines()[-1]
+        assert last.startswith(PARTIAL_PREFIX + "complete, but could not be renamed")
     assert sorted(p.name for p in tmp_path.iterdir()) == [kept.name]  # no temporary file deleted or left
 
 

@@ -40,7 +40,8 @@ def bad_plants(tmp_path_factory):
 
     mod = _load("quadfmu_tests_thirdparty_build", ROOT / "tests" / "interop" / "thirdparty" / "build.py")
     return once(tmp_path_factory, "bad_plants", lambda base: {
-        label: mod.build_euler_plant(base, label=label, before_step=lines) for label, lines in PLANTS.items()})
+        label: mod.build_euler_plant(base, label=label, before_step=lines)
+        for label, lines in PLANTS.items()})
 
 
 def start(args: list[str], cwd: Path) -> tuple[subprocess.Popen, Path]:
@@ -92,7 +93,8 @@ def test_a_plant_that_never_returns_from_do_step_is_named_after_the_step_timeout
 def test_a_run_timeout_names_where_the_run_was(built, bad_plants, tmp_path):
     run = run_cli(["simulate", str(built.ssp), "--plant", str(bad_plants["slow"]), "--stop-time", "1",
                    "--run-timeout", "3", "--output", "r.parquet"], tmp_path, timeout=90)
-    assert_clean(run, 1, "did not finish within 3 s (--run-timeout)", "plant: fmi2DoStep", "r.partial.parquet")
+    assert_clean(run, 1, "did not finish within 3 s (--run-timeout)", "plant: fmi2DoStep",
+                 "r.partial.parquet")
     assert (tmp_path / "r.partial.parquet").is_file()
 
 
@@ -138,7 +140,8 @@ def test_a_ctrl_c_inside_a_python_plants_do_step_is_an_interrupt_not_the_plants_
 
 
 # -- item 4: messages -------------------------------------------------------------------------
-def test_a_plant_that_logs_a_lot_is_counted_kept_in_part_and_written_whole_if_asked(built, bad_plants, tmp_path):
+def test_a_plant_that_logs_a_lot_is_counted_kept_in_part_and_written_whole_if_asked(
+        built, bad_plants, tmp_path):
     run = run_cli(["simulate", str(built.ssp), "--plant", str(bad_plants["chatty"]), "--stop-time", "0.2",
                    "--output", "r.csv", "--log-file", "fmu.log", "--quiet"], tmp_path, timeout=120)
     assert_clean(run, 0)
