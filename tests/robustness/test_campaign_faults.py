@@ -423,7 +423,7 @@ def _stop_one_worker(base: Path, out: str, proc: subprocess.Popen) -> Any:
 def test_a_stopped_worker_costs_a_rerun_not_the_campaign(finished):
     base, path, reference = finished
     out = "stopped-worker"
-    proc = _start_campaign(base, path, out, "--workers", "2", "--run-timeout", "5")
+    proc = _start_campaign(base, path, out, "--workers", "2", "--run-timeout", "10")
     stopped = None
     try:
         stopped = _stop_one_worker(base, out, proc)
@@ -434,7 +434,8 @@ def test_a_stopped_worker_costs_a_rerun_not_the_campaign(finished):
         if proc.poll() is None:
             proc.kill()
     assert_clean(run, 0, "wrote")
-    assert table(base / out).equals(reference)  # every run, as without the stall
+    got = table(base / out)
+    assert got.equals(reference), (run.text, got.column("error").to_pylist())  # every run, as unstalled
 
 
 def test_ctrl_c_ends_a_campaign_whose_worker_is_stopped(finished):

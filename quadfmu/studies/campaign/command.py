@@ -24,7 +24,7 @@ from typing import Any
 from quadfmu.interrupt import STOP, signal_name, stop_on_signals, time_limit
 from quadfmu.models.errors import QuadFmuError, SimulationError
 from quadfmu.studies.campaign import executor
-from quadfmu.studies.campaign.executor import RETRIES, Task, cluster, run_campaign_task, ship
+from quadfmu.studies.campaign.executor import RETRIES, Task, cluster, run_campaign_task, ship, ship_to
 from quadfmu.studies.campaign.samplers import Point, total_runs
 from quadfmu.studies.campaign.spec import MASTER_SETTINGS, CampaignSpec, load
 from quadfmu.studies.campaign.store import PART_PATTERNS, CampaignDirError, RunStore, metric_columns, schema
@@ -419,18 +419,27 @@ def _run_locked(spec: CampaignSpec, out: Path, outdir: OutputDir, store: RunStor
             inflight: dict[Any, Point] = {}
             window = IN_FLIGHT * max(n, 1)
             tries: dict[int, int] = {}
+            suspects: set[str] = set()
+            """Workers that held a stalled run: no run is sent to them again."""
+            shipped: dict[str, Any] = {}
 
-            def submit(p: Point, avoid: str | None = None) -> None:
+            def submit(p: Point) -> None:
                 overrides, step, algorithm = _settings(spec, p.values)
                 task = _task(spec, p.run, overrides, step, algorithm,
                              step_timeout=deadlines.step_timeout)
                 tries[p.run] = tries.get(p.run, 0) + 1
                 key = f"run-{digest[:8]}-{p.run}" + (f"-try{tries[p.run]}" if tries[p.run] > 1 else "")
-                others = None
-                if avoid is not None:
-                    others = [w for w in executor.ask(client, "identity").get("workers", {}) if w != avoid]
-                placed = {"workers": others, "allow_other_workers": False} if others else {}
-                inflight[client.submit(run_campaign_task, data, sha, task, retries=RETRIES, pure=False,
+                placed: dict[str, Any] = {}
+                system = data
+                if suspects:  # kept off the workers that stalled, with a copy of the system of their own
+                    known = executor.ask(client, "identity").get("workers", {})
+                    others = sorted(w for w in known if w not in suspects)
+                    if others:
+                        placed = {"workers": others, "allow_other_workers": False}
+                        if shipped.get("to") != others:
+                            shipped["to"], shipped["data"] = others, ship_to(client, spec.system, others)
+                        system = shipped["data"]
+                inflight[client.submit(run_campaign_task, system, sha, task, retries=RETRIES, pure=False,
                                        key=key, **placed)] = p
 
             def top_up() -> None:
@@ -445,9 +454,11 @@ def _run_locked(spec: CampaignSpec, out: Path, outdir: OutputDir, store: RunStor
                 as failed."""
                 nonlocal failed
                 executor.cancel(client, [future])
+                if worker is not None:
+                    suspects.add(worker)
                 if tries.get(p.run, 1) < 2:
                     log(f"note: {said}; run again on another worker")
-                    submit(p, avoid=worker)
+                    submit(p)
                     return
                 log(f"note: {said} again; recorded as failed")
                 row = {"run": p.run, "seed": p.seed, **p.values, "error": said, "wall_s": math.nan,

@@ -244,14 +244,21 @@ def _close_local(local: Any) -> None:
 def ship(client: Any, ssp: Path) -> tuple[Any, str]:
     """Scatter the system's bytes to every worker; returns (future, sha256)."""
     data = Path(ssp).read_bytes()
-    digest = hashlib.sha256(data).hexdigest()
+    return ship_to(client, ssp, None, data), hashlib.sha256(data).hexdigest()
+
+
+def ship_to(client: Any, ssp: Path, workers: Sequence[str] | None, data: bytes | None = None) -> Any:
+    """Scatter the system's bytes to ``workers`` (None: every worker), within a bounded time:
+    a copy that no stalled worker holds, for the runs sent away from one (a worker fetching
+    the system from a stopped one would wait for it)."""
+    data = Path(ssp).read_bytes() if data is None else data
     try:
-        future = client.scatter(data, broadcast=True, hash=False, timeout=12 * ANSWER_TIMEOUT)
+        return client.scatter(data, broadcast=True, hash=False, timeout=12 * ANSWER_TIMEOUT,
+                              workers=list(workers) if workers is not None else None)
     except Exception as err:  # noqa: BLE001 - a worker or scheduler that does not answer
         raise ClusterLostError(f"the system could not be sent to the Dask workers at {address_of(client)} "
                                f"within {12 * ANSWER_TIMEOUT:g} s ({type(err).__name__}): a worker or the "
                                "scheduler does not answer") from None
-    return future, digest
 
 
 # -- worker side -------------------------------------------------------------------------
