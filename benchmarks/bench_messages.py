@@ -6,8 +6,12 @@ A third-party plant (tests/interop/thirdparty/, EulerPlant) that logs ``--kb`` k
 built, then ``quadfmu simulate ssp/quadrotor.ssp --plant it`` runs for each length in its own
 process; the peak resident memory of that process (``ru_maxrss`` from ``wait4``) is printed
 with the messages logged. The master keeps the FMUs' messages in a bounded
-``quadfmu.fmi.instance.MessageLog``, so the peak stays flat while the text logged grows with
-the run (before, every message was kept: 406 MB at 3 s and 706 MB at 6 s at 100 kB a step).
+``quadfmu.fmi.instance.MessageLog`` (its share is flat: at most 300 messages of 2,000
+characters). What still grows here is PythonFMU 0.7.0's own: its runtime inside the plant FMU
+keeps a reference to every string given to ``Fmi2Slave.log`` (tracemalloc: the strings
+allocated on the plant's log line stay alive with no Python referrer), which only the
+plant's maker can change; so this script shows that growth too, about 100 MB per second of
+run at 100 kB a step, the same before and after the master's change.
 """
 
 from __future__ import annotations
