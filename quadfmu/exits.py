@@ -30,11 +30,14 @@ from quadfmu.models.errors import QuadFmuError, SimulationError
 
 OK, FAILED, BAD_INPUT, INCOMPLETE, SIGINT, SIGTERM = 0, 1, 2, 3, 130, 143
 
+_DISK_ERRNOS = frozenset({28, 122, 30, 27})
+"""ENOSPC, EDQUOT, EROFS, EFBIG: a write refused by the disk."""
+
 
 def exit_code(err: BaseException) -> int:
     """The exit code of an error that ended a command."""
     if isinstance(err, KeyboardInterrupt):
-        return SIGINT
+        return getattr(err, "exit_code", SIGINT)  # quadfmu.interrupt.Interrupted: 130 or 143
     if isinstance(err, SimulationError):
         return FAILED
     if isinstance(err, QuadFmuError):
@@ -50,6 +53,11 @@ def describe(err: BaseException) -> str:
         return str(err)
     if isinstance(err, OSError) and getattr(err, "filename", None):
         return f"{err.filename}: {err.strerror or err}"
+    if isinstance(err, OSError) and err.errno in _DISK_ERRNOS:  # a write without its path: where it may be
+        import tempfile
+
+        return (f"{err.strerror or err} (while writing; temporary files go to {tempfile.gettempdir()}, "
+                "the outputs where the command was told)")
     if isinstance(err, KeyboardInterrupt):
         return "interrupted"
     text = str(err).splitlines()[0] if str(err) else ""
@@ -78,7 +86,8 @@ def guarded(command: str, run: Callable[[], int], debug: bool = False) -> int:
             traceback.print_exc()
         if isinstance(err, KeyboardInterrupt):
             _ignore_more_interrupts()
-            print(f"quadfmu {command}: interrupted", file=sys.stderr)
+            said = str(err) if str(err).startswith("interrupted") else "interrupted"
+            print(f"quadfmu {command}: {said}", file=sys.stderr)
         else:
             print(f"quadfmu {command}: error: {describe(err)}", file=sys.stderr)
         return exit_code(err)
