@@ -201,8 +201,9 @@ def entry_script(model: str, fmi: str = "2.0", build: str | None = None,
     class at module level (PythonFMU 0.7.0's binary picks the class by scanning the module's
     classes for Fmi2Slave; pythonfmu3's by a line ``class X(...Fmi3Slave...):``; the native
     loader imports the module that ``resources/slavemodule.txt`` names and takes the class that
-    derives deepest from the front end's base). ``system`` and ``starts``: the FMU of ``model`` built for that system,
-    whose class carries its values (``STARTS``, :class:`quadfmu.models.adapter.CoreAdapter`)."""
+    derives deepest from the front end's base). ``system`` and ``starts``: the FMU of ``model``
+    built for that system, whose class carries its values (``STARTS``,
+    :class:`quadfmu.models.adapter.CoreAdapter`)."""
     if fmi not in _FRONT_ENDS:
         raise BuildError(f"unknown FMI version {fmi!r}; known: {', '.join(_FRONT_ENDS)}")
     module, bases = _FRONT_ENDS[fmi]

@@ -59,8 +59,7 @@ def _binary_names() -> dict[str, str]:
     "QFMU_CONTAINER_RUNTIME_WIN64": ...}``."""
     import re
 
-    text = (NATIVE / "binaries.h",
-           NATIVE / "cache.h").read_text()
+    text = (NATIVE / "binaries.h").read_text()
     win, _, posix = text.partition("#else")
     names: dict[str, str] = {}
     for part, suffix in ((posix, ""), (win, "_WIN64")):
