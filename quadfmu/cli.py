@@ -15,7 +15,8 @@ from pathlib import Path
 DEFAULT_SSP = Path("ssp") / "quadrotor.ssp"
 DEFAULT_FLIGHT_SSP = Path("ssp") / "quadrotor_flight.ssp"
 SYSTEM_SSPS = {"stand": "quadrotor", "flight": "quadrotor_flight", "stand_sensed": "quadrotor_sensed",
-               "flight_sensed": "quadrotor_flight_sensed"}
+               "flight_sensed": "quadrotor_flight_sensed", "stand_observer": "quadrotor_observer",
+               "flight_observer": "quadrotor_flight_observer"}
 """System name -> file stem of its SSP (as quadfmu.fmi.packaging.SYSTEMS names them)."""
 SSP_SYSTEMS = {stem: name for name, stem in SYSTEM_SSPS.items()}
 SYSTEM_NAMES = tuple(SYSTEM_SSPS)

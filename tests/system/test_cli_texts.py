@@ -21,6 +21,15 @@ def test_each_system_has_its_own_default_results_file():
     assert default_output("stand", "my/hover.ssp") == "results-hover.csv"
 
 
+def test_simulate_system_takes_every_system_the_build_writes():
+    """The command line names the systems by hand (so that --help imports no FMI packaging):
+    every system of the systems table, and no other, is a --system choice."""
+    from quadfmu.cli import SYSTEM_SSPS
+    from quadfmu.fmi.packaging import SYSTEMS
+
+    assert SYSTEM_SSPS == {name: sysdef.ssp for name, sysdef in SYSTEMS.items()}
+
+
 def test_a_flight_run_leaves_the_stand_s_results_alone(built, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "results.csv").write_text("the stand's\n")
