@@ -24,6 +24,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from quadfmu.fmi.loader import (
+    PLATFORMS,
+    fmi_loader,
     native_loader,
     native_loader3,
     native_loader3_win64,
@@ -31,6 +33,7 @@ from quadfmu.fmi.loader import (
     wrap_binary,
     wrap_binary3,
     wrap_binary3_win64,
+    wrap_binary_macos,
     wrap_binary_win64,
 )
 from quadfmu.fmi.packaging import (
@@ -202,6 +205,7 @@ def finish_fmu(raw: Path, target: Path, table: Iterable, stop_time: float, step:
         bundle = fmu_bundle() if standalone and native_loader().binary is not None else None
         wrap_binary(entries, native_loader(), bundle if bundle is not None and bundle.files else None)
         wrap_binary_win64(entries, native_loader_win64())
+        wrap_binary_macos(entries, "2.0")
     except ValueError as err:
         raise BuildError(f"{target.name}: {err}") from err
     payload = hashlib.sha256()
@@ -230,6 +234,7 @@ def finish_fmu3(raw: Path, target: Path, table: Iterable, stop_time: float, step
         bundle = fmu_bundle() if standalone else None
         wrap_binary3(entries, native_loader3(), bundle if bundle is not None and bundle.files else None)
         wrap_binary3_win64(entries, native_loader3_win64())
+        wrap_binary_macos(entries, "3.0")
     except ValueError as err:
         raise BuildError(f"{target.name}: {err}") from err
     payload = hashlib.sha256()
@@ -262,8 +267,8 @@ def build_all(fmu_dir: Path = ROOT / "fmus", ssp_dir: Path = ROOT / "ssp",
         log(note)
     elif standalone and fmu_bundle().note:  # one line: why there is no bundled interpreter
         log(fmu_bundle().note)
-    if native_loader_win64().note:  # one line: binaries/win64 is PythonFMU's DLL alone
-        log(native_loader_win64().note)
+    for line in platform_notes("2.0"):  # one line each: a platform the FMUs will lack
+        log(line)
     fmus = {}
     for comp in ALL_FMUS:
         fmus[comp] = build_fmu(comp, Path(fmu_dir), standalone=standalone)
@@ -305,12 +310,19 @@ def add_fmi3(result: BuildResult, fmu_dir: Path, ssp_dir: Path, log=print,
     return result
 
 
+def platform_notes(fmi: str) -> list[str]:
+    """One line for each distinct reason a platform other than linux64 got no loader (no
+    ziglang, a failed compile): the FMUs then lack that platform (linux64's note: build_all)."""
+    notes = [fmi_loader(fmi, folder).note for folder in list(PLATFORMS[fmi])[1:]]
+    return list(dict.fromkeys(n for n in notes if n and n != native_loader().note))
+
+
 def notes3() -> list[str]:
     """What :func:`build_all3` prints of its loaders, one line each: only what :func:`build_all`
-    has not said already (no C compiler, no mingw-w64: the same line for both versions)."""
-    pairs = ((native_loader3().note, native_loader().note),
-             (native_loader3_win64().note, native_loader_win64().note))
-    return [note for note, fmi2 in pairs if note and note != fmi2]
+    has not said already (no ziglang: the same line for both versions)."""
+    fmi2 = {native_loader().note, *platform_notes("2.0")}
+    return [note for note in dict.fromkeys([native_loader3().note, *platform_notes("3.0")])
+            if note and note not in fmi2]
 
 
 def build_all3(fmu_dir: Path, ssp_dir: Path, log=print, standalone: bool = True) -> dict[str, Path]:

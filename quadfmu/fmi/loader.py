@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import functools
 import os
-import platform
 import shlex
 import shutil
 import subprocess
@@ -70,19 +69,55 @@ def python_config() -> dict[str, str]:
     return {"QFMU_PYTHON_VERSION": f"{sys.version_info[0]}.{sys.version_info[1]}"}
 
 
-def find_compiler() -> tuple[list[str] | None, str]:
-    """``$CC`` if set (it may carry arguments, e.g. ``ccache gcc``), else cc, gcc or clang on
-    PATH. Returns (command, description of what was looked for)."""
+@dataclass(frozen=True)
+class Target:
+    """One platform the loader is compiled for: FMI 3.0's name of it (``name``, its folder in
+    ``binaries/``), zig's target (``triple``), FMI 2.0's folder (``fmi2``: ``darwin64`` holds both
+    macOS architectures in one universal file), the file suffix and the binary format."""
+
+    name: str
+    triple: str
+    fmi2: str
+    suffix: str
+    format: str
+
+
+LINUX64 = Target("x86_64-linux", "x86_64-linux-gnu.2.17", "linux64", ".so", "ELF")
+"""glibc 2.17 and later (RHEL/CentOS 7 on): zig links against that version's symbols."""
+WIN64 = Target("x86_64-windows", "x86_64-windows-gnu", "win64", ".dll", "PE")
+MACOS_X86 = Target("x86_64-darwin", "x86_64-macos.10.13", "darwin64", ".dylib", "Mach-O")
+MACOS_ARM = Target("aarch64-darwin", "aarch64-macos.11.0", "darwin64", ".dylib", "Mach-O")
+TARGETS = (LINUX64, WIN64, MACOS_X86, MACOS_ARM)
+"""Every platform every build makes, whatever compilers the machine has."""
+FMI2_PLATFORMS = {"linux64": (LINUX64,), "win64": (WIN64,), "darwin64": (MACOS_X86, MACOS_ARM)}
+"""FMI 2.0's folders and what goes in each (darwin64: one universal binary of both)."""
+FMI3_PLATFORMS = {t.name: (t,) for t in TARGETS}
+PLATFORMS = {"2.0": FMI2_PLATFORMS, "3.0": FMI3_PLATFORMS}
+"""FMI version -> its binaries folders -> the targets compiled into each."""
+PLATFORM_SOURCES = {"PE": NATIVE / "qfmu_platform_win32.c", "Mach-O": NATIVE / "qfmu_platform_macos.c"}
+"""What ``qfmu_platform.c`` includes on Windows (``_WIN32``) and macOS (``__APPLE__``)."""
+TOOLCHAIN = "ziglang"
+"""The C toolchain every build uses for every target: the PyPI package ``ziglang``
+(``python -m ziglang cc``, clang with the libcs of every target), a dependency of quadfmu."""
+
+
+def zig_cc() -> list[str] | None:
+    """``python -m ziglang cc`` with this interpreter, or None when ziglang is not installed."""
+    from quadfmu.fmi.packaging import installed_package
+
+    return [sys.executable, "-m", "ziglang", "cc"] if installed_package(TOOLCHAIN) is not None else None
+
+
+def find_compiler(target: Target = LINUX64) -> tuple[list[str] | None, str]:
+    """``$CC`` for linux64 if set (it may carry arguments, e.g. ``ccache gcc``), else zig's cc from
+    the ziglang package, for every target: never whatever cc happens to be on PATH, so that two
+    machines give the same bytes. Returns (command, description of what was looked for)."""
     cc = os.environ.get("CC", "").strip()
-    if cc:
+    if cc and target == LINUX64:
         words = shlex.split(cc)
         exe = shutil.which(words[0])
         return ([exe, *words[1:]] if exe else None), f"CC={cc}"
-    for name in ("cc", "gcc", "clang"):
-        exe = shutil.which(name)
-        if exe:
-            return [exe], name
-    return None, "cc, gcc or clang on PATH"
+    return zig_cc(), f"the {TOOLCHAIN} package (pip install {TOOLCHAIN})"
 
 
 def _c_string(value: str) -> str:
@@ -97,33 +132,55 @@ def _need(config: dict[str, str]) -> str:
             f"LD_PRELOAD={lib} PYTHONHOME={sys.base_prefix} (see {DOCS})")
 
 
+def _flags(target: Target, tmp: str) -> tuple[list[str], list[str]]:
+    """(compile flags, link flags) of ``target``: nothing of the machine or the moment in the
+    output (sources from fixed relative names in a fresh folder, whose name -ffile-prefix-map
+    drops; no build id; stripped; zig's PE and Mach-O linkers stamp a hash of the content)."""
+    common = ["-O2", "-std=c99", "-Wall", "-Wextra", "-s", f"-ffile-prefix-map={tmp}=."]
+    if target.format == "PE":
+        return ([*common, "-U_WIN32_WINNT", "-D_WIN32_WINNT=0x0601",  # Windows 7 on: SRW locks, K32Enum...
+                 "-D__USE_MINGW_ANSI_STDIO=1"],  # C99 printf (%zu)
+                ["-shared", "-ladvapi32"])
+    if target.format == "Mach-O":
+        return ([*common, "-fPIC", "-fvisibility=hidden"],
+                ["-shared", "-Wl,-install_name,@loader_path/quadfmu-loader.dylib"])
+    return ([*common, "-fPIC", "-fvisibility=hidden"],
+            ["-shared", "-Wl,--no-undefined", "-Wl,--build-id=none", "-ldl", "-lpthread"])
+
+
 def compile_loader(config: dict[str, str] | None = None, headers: bool = True,
                    container: bool = False, front: Path = SOURCE,
-                   exports: tuple[str, ...] = _EXPORTS, include_dirs: tuple[Path, ...] = ()) -> Loader:
-    """Compile the loader for ``config`` (default: the running interpreter's values);
-    ``container``: the variant in front of FMPy's container runtime (``QFMU_CONTAINER``).
+                   exports: tuple[str, ...] = _EXPORTS, include_dirs: tuple[Path, ...] = (),
+                   target: Target = LINUX64, cache: bool = True) -> Loader:
+    """Compile the loader for ``target`` (default linux64) and ``config`` (default: the running
+    interpreter's values); ``container``: the variant in front of FMPy's container runtime
+    (``QFMU_CONTAINER``).
 
     ``config`` and ``headers`` exist for the tests of the loader's fallbacks; the build uses
-    the defaults. ``front`` is the FMI front end compiled with the Python start part (the FMI
-    3.0 one: :func:`native_loader3`), ``exports`` what the result must export, ``include_dirs``
-    where its headers are. Never raises for a missing or failing compiler: the result says why."""
+    the defaults. Only linux64 is compiled with the building interpreter's headers (PyConfig of
+    its version); the other targets start every Python as any other version. ``front`` is the
+    FMI front end compiled with the Python start part (the FMI 3.0 one: :func:`native_loader3`),
+    ``exports`` what the result must export, ``include_dirs`` where its headers are. Never
+    raises for a missing or failing compiler: the result says why.
+
+    ``cache``: a loader compiled before from the same files, command and compiler is taken from
+    ``<user cache>/quadfmu/loaders/`` (the compile is deterministic, so it is the same bytes; a
+    cold build compiles 14 loaders, about a minute on two cores)."""
     config = dict(python_config() if config is None else config)
-    if not sys.platform.startswith("linux") or platform.machine() not in ("x86_64", "AMD64"):
-        return Loader(None, f"note: the C loader is built on x86-64 Linux only (this is {sys.platform} "
-                            f"{platform.machine()}): {_need(config)}", python=config)
-    cc, looked_for = find_compiler()
+    cc, looked_for = find_compiler(target)
     if cc is None:
-        return Loader(None, f"note: no C compiler ({looked_for}) to build the FMUs' native loader: "
-                            f"{_need(config)}", python=config)
+        return Loader(None, f"note: no C compiler ({looked_for}) to build the FMUs' native loader for "
+                            f"{target.name}: {_need(config)}", python=config)
     include = sysconfig.get_paths().get("include") or ""
     with tempfile.TemporaryDirectory(prefix="quadfmu_loader_") as tmp:
         # compiled from a fixed relative name in a fresh folder: nothing of the paths of this
         # build ends up in the bytes
         sources = (front, *SOURCES[1:])
-        for src in (*sources, *HEADERS):
+        for src in (*sources, *HEADERS, *PLATFORM_SOURCES.values()):
             shutil.copyfile(src, Path(tmp) / src.name)
-        cmd = [*cc, "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-std=c99", "-Wall", "-Wextra", "-s"]
-        if headers and os.path.isfile(os.path.join(include, "Python.h")):
+        cflags, lflags = _flags(target, tmp)
+        cmd = [*cc, *(["-target", target.triple] if cc == zig_cc() else []), *cflags]
+        if target == LINUX64 and headers and os.path.isfile(os.path.join(include, "Python.h")):
             # the include folder is an absolute path of this machine, but only the headers'
             # declarations reach the binary (no debug information: -s)
             cmd += ["-DQFMU_HAVE_PYTHON_H", f"-I{include}"]
@@ -133,37 +190,160 @@ def compile_loader(config: dict[str, str] | None = None, headers: bool = True,
             cmd += ["-DQFMU_CONTAINER"]  # checks the inner FMUs, then forwards to FMPy's runtime
         else:
             cmd += ["-DQFMU_ERROR_STATUSES"]  # our slaves' refusals and errors are fmi2Error (see the source)
-        cmd += ["-Wl,--no-undefined", "-o", "loader.so", *(src.name for src in sources),
-                "-ldl", "-lpthread"]
+        cmd += ["-o", "loader" + target.suffix, *(src.name for src in sources), *lflags]
+        key = _cache_key(cmd, tmp, cc) if cache else None
+        cached = _cached(key)
+        if cached is not None:
+            return _checked(cached, exports, target, tuple(cmd), config)
+        env = {**os.environ, "ZIG_LOCAL_CACHE_DIR": str(Path(tmp) / "zig-cache")}
         try:
-            proc = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True, timeout=300)
+            proc = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True, timeout=900, env=env)
         except OSError as err:
             return Loader(None, f"note: the C compiler {cc[0]} could not run ({err}): {_need(config)}",
                           tuple(cmd), config)
-        out = Path(tmp) / "loader.so"
+        out = Path(tmp) / ("loader" + target.suffix)
         if proc.returncode != 0 or not out.is_file():
             first = next((line for line in proc.stderr.splitlines() if "error" in line),
                          proc.stderr.strip().splitlines()[0] if proc.stderr.strip() else "no output")
-            return Loader(None, f"note: compiling the native loader failed ({first.strip()}): "
-                                f"{_need(config)}", tuple(cmd), config)
+            return Loader(None, f"note: compiling the native loader for {target.name} failed "
+                                f"({first.strip()}): {_need(config)}", tuple(cmd), config)
         binary = out.read_bytes()
+    loader = _checked(binary, exports, target, tuple(cmd), config)
+    if key is not None and loader.binary is not None:
+        _store(key, binary)
+    return loader
+
+
+def _checked(binary: bytes, exports: tuple[str, ...], target: Target, cmd: tuple[str, ...],
+             config: dict[str, str]) -> Loader:
     missing = [name for name in exports if name.encode() not in binary]
     if missing:
-        return Loader(None, f"note: the compiled native loader lacks {', '.join(missing)}: {_need(config)}",
-                      tuple(cmd), config)
-    return Loader(binary, None, tuple(cmd), config)
+        return Loader(None, f"note: the compiled native loader for {target.name} lacks {', '.join(missing)}: "
+                            f"{_need(config)}", cmd, config)
+    return Loader(binary, None, cmd, config)
 
 
-@functools.lru_cache(maxsize=1)
+def _cache_folder() -> Path:
+    base = os.environ.get("XDG_CACHE_HOME", "")
+    return (Path(base) if os.path.isabs(base) else Path.home() / ".cache") / "quadfmu" / "loaders"
+
+
+@functools.cache
+def _compiler_identity(cc: tuple[str, ...]) -> str:
+    """What tells one compiler from another: ziglang's version, else ``$CC --version``."""
+    if list(cc) == zig_cc():
+        from importlib.metadata import version
+
+        return f"{TOOLCHAIN} {version(TOOLCHAIN)}"
+    try:
+        proc = subprocess.run([*cc, "--version"], capture_output=True, text=True, timeout=60)
+    except OSError:
+        return ""
+    return f"{cc} {proc.stdout}" if proc.returncode == 0 else ""
+
+
+def _cache_key(cmd: list[str], tmp: str, cc: list[str]) -> str | None:
+    """The compiled loader's content address: the command (without its temporary folder), every
+    file compiled, the compiler and the headers' interpreter (the same key gives the same bytes:
+    the build is deterministic); None when the compiler cannot say what it is."""
+    import hashlib
+
+    identity = _compiler_identity(tuple(cc))
+    if not identity:
+        return None
+    digest = hashlib.sha256(identity.encode() + b"\0" + sys.version.encode())
+    for word in cmd:
+        digest.update(word.replace(tmp, "<tmp>").encode() + b"\0")
+    for path in sorted(Path(tmp).iterdir()):
+        if path.is_file():
+            digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()
+
+
+def _cached(key: str | None) -> bytes | None:
+    if key is None:
+        return None
+    try:
+        return (_cache_folder() / key).read_bytes()
+    except OSError:
+        return None
+
+
+def _store(key: str, binary: bytes) -> None:
+    """Keep a compiled loader for the next build (written whole, then renamed: a reader sees all
+    of it or nothing); a cache that cannot be written is only slower."""
+    folder = _cache_folder()
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        part = folder / f"{key}.{os.getpid()}.part"
+        part.write_bytes(binary)
+        os.replace(part, folder / key)
+    except OSError:
+        pass
+
+
+_FAT_ALIGN = 14
+"""Each slice of a universal Mach-O file starts on a 16 KiB page (2**14: arm64's page)."""
+
+
+def universal(slices: list[bytes]) -> bytes:
+    """One universal ("fat") Mach-O file of thin 64-bit ``slices``, as lipo writes it: the
+    big-endian fat header, one fat_arch per slice (its CPU type and subtype read from the
+    slice's own header), each slice page-aligned."""
+    import struct
+
+    header = struct.pack(">II", 0xCAFEBABE, len(slices))
+    offset = -(-(8 + 20 * len(slices)) // (1 << _FAT_ALIGN)) << _FAT_ALIGN
+    arches, body = b"", b""
+    for data in slices:
+        magic, cputype, subtype = struct.unpack_from("<III", data, 0)
+        if magic != 0xFEEDFACF:
+            raise ValueError("not a thin 64-bit little-endian Mach-O file")
+        arches += struct.pack(">iiIII", cputype, subtype, offset + len(body), len(data), _FAT_ALIGN)
+        body += data
+        body += b"\0" * (-len(body) % (1 << _FAT_ALIGN))
+    head = header + arches
+    return head + b"\0" * (offset - len(head)) + body
+
+
+def _fmi_loader(fmi: str, folder: str, container: bool, cache: bool = True) -> Loader:
+    """Compile what goes into ``binaries/<folder>/`` of an FMI ``fmi`` FMU (a container's with
+    ``container``): one target, or for FMI 2.0's darwin64 both macOS ones in one universal file."""
+    targets = PLATFORMS[fmi][folder]
+    if fmi == "3.0":
+        headers = fmi3_headers()
+        if headers is None:
+            return Loader(None, "note: no FMI 3.0 headers (pythonfmu3 is not installed) to build the FMI 3.0 "
+                                f"loader: {_need(python_config())}", python=python_config())
+        args = {"front": SOURCE3, "exports": _EXPORTS3, "include_dirs": (headers,)}
+    else:
+        args = {}
+    built = [compile_loader(container=container, target=t, cache=cache, **args) for t in targets]
+    failed = next((b for b in built if b.binary is None), None)
+    if failed is not None or len(built) == 1:
+        return failed or built[0]
+    return Loader(universal([b.binary for b in built]), None, sum((b.command for b in built), ()),
+                  built[0].python)
+
+
+@functools.cache
+def fmi_loader(fmi: str, folder: str, container: bool = False) -> Loader:
+    """The loader for ``binaries/<folder>/`` of an FMI ``fmi`` FMU (``container``: a container
+    FMU's), compiled once per process."""
+    if folder not in PLATFORMS.get(fmi, {}):
+        raise ValueError(f"no loader for FMI {fmi!r} platform {folder!r}; known: "
+                         + "; ".join(f"FMI {v}: {', '.join(p)}" for v, p in PLATFORMS.items()))
+    return _fmi_loader(fmi, folder, container)
+
+
 def native_loader() -> Loader:
-    """The loader for this interpreter, compiled once per process."""
-    return compile_loader()
+    """The linux64 loader for this interpreter, compiled once per process."""
+    return fmi_loader("2.0", LINUX64.fmi2)
 
 
-@functools.lru_cache(maxsize=1)
 def container_loader() -> Loader:
-    """The container variant of the loader, compiled once per process."""
-    return compile_loader(container=True)
+    """The container variant of the linux64 loader, compiled once per process."""
+    return fmi_loader("2.0", LINUX64.fmi2, container=True)
 
 
 CONTAINER_RUNTIME = "libfmpy-container.so"
@@ -238,7 +418,7 @@ SOURCE3 = NATIVE / "pyfmu_loader3.c"
 REAL_BINARY3 = "libpythonfmu3-export.so"
 """Where pythonfmu3's own binary goes, beside the loader (its SONAME is PythonFMU's; the file
 name tells them apart in a process that runs FMUs of both versions)."""
-PLATFORM3 = "x86_64-linux"
+PLATFORM3 = LINUX64.name
 """FMI 3.0's name for the platform the loader is built for."""
 _EXPORTS3 = ("fmi3InstantiateCoSimulation", "fmi3DoStep", "fmi3EnterInitializationMode",
              "fmi3SerializeFMUState", "qfmuProbe")
@@ -258,25 +438,14 @@ def fmi3_headers() -> Path | None:
     return folder if (folder / "fmi3FunctionTypes.h").is_file() else None
 
 
-@functools.lru_cache(maxsize=1)
 def native_loader3() -> Loader:
-    """The FMI 3.0 loader for this interpreter, compiled once per process."""
-    headers = fmi3_headers()
-    if headers is None:
-        return Loader(None, "note: no FMI 3.0 headers (pythonfmu3 is not installed) to build the FMI 3.0 "
-                            f"loader: {_need(python_config())}", python=python_config())
-    return compile_loader(front=SOURCE3, exports=_EXPORTS3, include_dirs=(headers,))
+    """The FMI 3.0 x86_64-linux loader for this interpreter, compiled once per process."""
+    return fmi_loader("3.0", LINUX64.name)
 
 
-@functools.lru_cache(maxsize=1)
 def container_loader3() -> Loader:
-    """The container variant of the FMI 3.0 loader (``QFMU_CONTAINER``), compiled once per process."""
-    headers = fmi3_headers()
-    if headers is None:
-        return Loader(None, "note: no FMI 3.0 headers (pythonfmu3 is not installed) to build the FMI 3.0 "
-                            "container loader: an inner FMU that cannot start aborts the host",
-                      python=python_config())
-    return compile_loader(container=True, front=SOURCE3, exports=_EXPORTS3, include_dirs=(headers,))
+    """The container variant of the FMI 3.0 x86_64-linux loader, compiled once per process."""
+    return fmi_loader("3.0", LINUX64.name, container=True)
 
 
 def wrap_container3(entries: dict[str, bytes], models: list[str]) -> bool:
@@ -302,129 +471,35 @@ def wrap_binary3(entries: dict[str, bytes], loader: Loader, bundle=None) -> bool
 
 # ---- win64 ----------------------------------------------------------------------------------
 
-MINGW = "x86_64-w64-mingw32-gcc"
-"""The cross compiler the win64 loader is built with (Debian/Ubuntu: gcc-mingw-w64-x86-64)."""
 REAL_BINARY_WIN64 = "pythonfmu-export.dll"
 """Where PythonFMU's own win64 DLL goes (the name it gives itself), beside the win64 loader."""
-WIN64_SOURCES = (*SOURCES, NATIVE / "qfmu_platform_win32.c")
-"""The same sources as on Linux; ``qfmu_platform.c`` includes the win32 calls under _WIN32."""
-
-
-def _win64_need() -> str:
-    return ("binaries/win64 keeps PythonFMU's DLL as it is (FMI 3.0: binaries/x86_64-windows, "
-            "pythonfmu3's): it finds Python only through a python3.dll on PATH or in the host's folder "
-            f"(see {DOCS}, Windows)")
-
-
-_NO_MINGW = f"note: no mingw-w64 ({MINGW} on PATH) to build the FMUs' win64 loader: "
-"""The start of the one line a build without mingw-w64 prints (the same for FMI 2.0 and 3.0)."""
-
-
-def compile_loaders_win64() -> dict[bool, Loader]:
-    """Compile the loader for win64 with mingw-w64 (``x86_64-w64-mingw32-gcc`` on PATH): the FMUs'
-    (key False) and the container variant (key True, in front of FMPy's win64 container runtime,
-    as on Linux). ``pystart.c`` and ``qfmu_platform.c`` are compiled once for both.
-
-    The same sources as the Linux loader, with the win32 calls of ``qfmu_platform_win32.c``:
-    Python found in the process, on PATH, through the py launcher's default and the registry's
-    PythonCore entries (any CPython 3.8+: PythonFMU's win64 DLL uses only python3.dll); the same
-    status mapping. Nothing of the build machine is compiled in: no Python values (they would
-    be Linux paths), no timestamp (``--no-insert-timestamp``), sources from a fixed relative
-    name. Never raises: without mingw, or when the compile fails, ``binary`` is None and
-    ``note`` says so in one line."""
-    # our slaves' refusals and errors are fmi2Error (see the source); the container variant
-    # checks the inner FMUs, then forwards to FMPy's runtime unchanged
-    return _compile_win64({False: (SOURCE, "-DQFMU_ERROR_STATUSES", _EXPORTS, ()),
-                           True: (SOURCE, "-DQFMU_CONTAINER", _EXPORTS, ())})
-
-
-def compile_loader3_win64() -> Loader:
-    """The FMI 3.0 front end (``pyfmu_loader3.c``) compiled for win64 as
-    :func:`compile_loaders_win64` compiles the FMI 2.0 one, with the FMI 3.0 headers pythonfmu3
-    ships: the DLL in front of pythonfmu3's win64 DLL (``binaries/x86_64-windows``, FMI 3.0's
-    name for the platform). Never raises; without mingw-w64 the same one-line note as FMI 2.0."""
-    return compile_loaders3_win64()[False]
-
-
-def compile_loaders3_win64() -> dict[bool, Loader]:
-    """:func:`compile_loader3_win64` and the FMI 3.0 container variant (key True, in front of
-    FMPy's ``container_fmu.dll`` in ``binaries/x86_64-windows``), compiled together."""
-    headers = fmi3_headers()
-    if headers is None and shutil.which(MINGW) is not None:
-        note = Loader(None, "note: no FMI 3.0 headers (pythonfmu3 is not installed) to build the FMI 3.0 "
-                            f"win64 loader: {_win64_need()}")
-        return {False: note, True: note}
-    include = (headers,) if headers else ()
-    return _compile_win64({False: (SOURCE3, "-DQFMU_ERROR_STATUSES", _EXPORTS3, include),
-                           True: (SOURCE3, "-DQFMU_CONTAINER", _EXPORTS3, include)})
-
-
-def _compile_win64(variants: dict) -> dict:
-    """Compile ``pystart.c`` and ``qfmu_platform.c`` for win64 once, then link each variant,
-    key -> (front end, its -D flag, the names it must export, include folders), into a DLL.
-    Returns key -> :class:`Loader`; every key gets the same note when anything fails."""
-    exe = shutil.which(MINGW)
-    if exe is None:
-        note = Loader(None, _NO_MINGW + _win64_need())
-        return dict.fromkeys(variants, note)
-    flags = [exe, "-O2", "-std=c99", "-Wall", "-Wextra",
-             "-D_WIN32_WINNT=0x0601",  # Windows 7 and later: SRW locks, K32EnumProcessModules
-             "-D__USE_MINGW_ANSI_STDIO=1"]  # C99 printf (%zu) without msvcrt's gaps
-    common = [src.name for src in SOURCES if src != SOURCE]
-    objects = [Path(name).with_suffix(".o").name for name in common]
-    steps: dict = {None: [*flags, "-c", *common]}
-    for n, (key, (front, variant, _, include_dirs)) in enumerate(variants.items()):
-        steps[key] = [*flags, "-shared", "-s", variant, *(f"-I{d}" for d in include_dirs), "-static-libgcc",
-                      "-Wl,--no-insert-timestamp", "-o", f"loader{n}.dll", front.name, *objects, "-ladvapi32"]
-    outputs = {key: f"loader{n}.dll" for n, key in enumerate(variants)}
-    result: dict = {}
-    with tempfile.TemporaryDirectory(prefix="quadfmu_loader_") as tmp:
-        for src in {*WIN64_SOURCES, *HEADERS, *(front for front, *_ in variants.values())}:
-            shutil.copyfile(src, Path(tmp) / src.name)
-        for key, cmd in steps.items():
-            try:
-                proc = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True, timeout=300)
-            except OSError as err:
-                note = Loader(None, f"note: {MINGW} could not run ({err}): {_win64_need()}", tuple(cmd))
-                return dict.fromkeys(variants, note)
-            out = Path(tmp) / outputs.get(key, "-")
-            if proc.returncode != 0 or (key is not None and not out.is_file()):
-                first = next((line for line in proc.stderr.splitlines() if "error" in line),
-                             proc.stderr.strip().splitlines()[0] if proc.stderr.strip() else "no output")
-                note = Loader(None, f"note: compiling the win64 loader failed ({first.strip()}): "
-                                    f"{_win64_need()}", tuple(cmd))
-                return dict.fromkeys(variants, note)
-            if key is None:
-                continue
-            binary = out.read_bytes()
-            exports = variants[key][2]
-            missing = [name for name in exports if name.encode() not in binary]
-            if binary[:2] != b"MZ" or missing:
-                note = Loader(None, f"note: the compiled win64 loader is not a DLL exporting "
-                                    f"{', '.join(exports)}: {_win64_need()}", tuple(cmd))
-                return dict.fromkeys(variants, note)
-            result[key] = Loader(binary, None, (*steps[None], "&&", *cmd))
-    return result
 
 
 def compile_loader_win64(container: bool = False) -> Loader:
-    """One of :func:`compile_loaders_win64`: the FMUs' loader, or the container variant."""
-    return compile_loaders_win64()[container]
+    """The FMI 2.0 loader compiled for win64 (zig's ``x86_64-windows-gnu``, the UCRT): the FMUs'
+    or (``container``) the variant in front of FMPy's win64 container runtime. The same sources
+    as the Linux loader, with the win32 calls of ``qfmu_platform_win32.c``: Python found in the
+    process, on PATH, through the py launcher's default and the registry's PythonCore entries
+    (any CPython 3.8+); the same status mapping. Nothing of the build machine is compiled in: no
+    Python values (they would be Linux paths), sources from a fixed relative name; the COFF
+    timestamp is a hash of the content. Never raises: ``binary`` None and ``note`` say why."""
+    return compile_loader(container=container, target=WIN64)
 
 
-@functools.lru_cache(maxsize=1)
-def _win64_loaders() -> dict[bool, Loader]:
-    return compile_loaders_win64()
+def compile_loader3_win64(container: bool = False) -> Loader:
+    """The FMI 3.0 front end (``pyfmu_loader3.c``) compiled for win64 as :func:`compile_loader_win64`
+    compiles the FMI 2.0 one, with the FMI 3.0 headers pythonfmu3 ships (``binaries/x86_64-windows``)."""
+    return _fmi_loader("3.0", WIN64.name, container)
 
 
 def native_loader_win64() -> Loader:
     """The win64 loader, compiled once per process."""
-    return _win64_loaders()[False]
+    return fmi_loader("2.0", WIN64.fmi2)
 
 
 def container_loader_win64() -> Loader:
     """The container variant of the win64 loader, compiled once per process."""
-    return _win64_loaders()[True]
+    return fmi_loader("2.0", WIN64.fmi2, container=True)
 
 
 CONTAINER_RUNTIME_WIN64 = "fmpy-container.dll"
@@ -434,7 +509,7 @@ CONTAINER_RUNTIME_WIN64 = "fmpy-container.dll"
 def wrap_container_win64(entries: dict[str, bytes], models: list[str]) -> bool:
     """:func:`wrap_container` for ``binaries/win64``: the container variant of the win64 loader
     in front of FMPy's ``container_fmu.dll``, which checks every inner FMU first (the same
-    ``resources/container-inner.cfg``). Returns whether it did: not without mingw-w64."""
+    ``resources/container-inner.cfg``). Returns whether it did: not when the loader could not be built."""
     return _wrap_container_at(entries, models, container_loader_win64(), "win64", CONTAINER_RUNTIME_WIN64,
                               ".dll")
 
@@ -448,29 +523,24 @@ def wrap_binary_win64(entries: dict[str, bytes], loader: Loader) -> bool:
 REAL_BINARY3_WIN64 = "pythonfmu3-export.dll"
 """Where pythonfmu3's own win64 DLL goes, beside the FMI 3.0 win64 loader (it calls itself
 pythonfmu-export.dll, as PythonFMU's does: the file name tells them apart in one process)."""
-PLATFORM3_WIN64 = "x86_64-windows"
+PLATFORM3_WIN64 = WIN64.name
 """FMI 3.0's name for win64."""
-
-
-@functools.lru_cache(maxsize=1)
-def _win64_loaders3() -> dict[bool, Loader]:
-    return compile_loaders3_win64()
 
 
 def native_loader3_win64() -> Loader:
     """The FMI 3.0 win64 loader, compiled once per process."""
-    return _win64_loaders3()[False]
+    return fmi_loader("3.0", WIN64.name)
 
 
 def container_loader3_win64() -> Loader:
     """The container variant of the FMI 3.0 win64 loader, compiled once per process."""
-    return _win64_loaders3()[True]
+    return fmi_loader("3.0", WIN64.name, container=True)
 
 
 def wrap_container3_win64(entries: dict[str, bytes], models: list[str]) -> bool:
     """:func:`wrap_container3` for ``binaries/x86_64-windows``: the container variant of the FMI
     3.0 win64 loader in front of FMPy's ``container_fmu.dll`` (moved beside it as
-    :data:`CONTAINER_RUNTIME_WIN64`). Returns whether it did: not without mingw-w64."""
+    :data:`CONTAINER_RUNTIME_WIN64`). Returns whether it did: not when the loader could not be built."""
     return _wrap_container_at(entries, models, container_loader3_win64(), PLATFORM3_WIN64,
                               CONTAINER_RUNTIME_WIN64, ".dll")
 
@@ -482,3 +552,40 @@ def wrap_binary3_win64(entries: dict[str, bytes], loader: Loader) -> bool:
     writes is the same file for both platforms. Returns whether it did: not when the loader
     could not be built."""
     return _wrap_at(entries, loader, PLATFORM3_WIN64, ".dll", REAL_BINARY3_WIN64, "pythonfmu3 0.3.4")
+
+
+
+# ---- macOS ----------------------------------------------------------------------------------
+
+MACOS_FOLDERS = {"2.0": (MACOS_X86.fmi2,), "3.0": (MACOS_X86.name, MACOS_ARM.name)}
+"""Where the macOS loaders go: FMI 2.0's darwin64 (one universal file of both architectures),
+FMI 3.0's x86_64-darwin and aarch64-darwin."""
+
+
+def wrap_binary_macos(entries: dict[str, bytes], fmi: str) -> list[str]:
+    """Put the macOS loaders in a PythonFMU- (``fmi`` "2.0") or pythonfmu3-built (``fmi`` "3.0")
+    FMU's ``entries``, in place, as ``binaries/<folder>/<modelIdentifier>.dylib``: neither
+    package ships a macOS binary, so there is nothing to put them in front of (the runtime
+    record python.cfg is the one the Linux loader's wrap wrote). Returns the folders filled:
+    none when the loader could not be built."""
+    cosim = ElementTree.fromstring(entries["modelDescription.xml"]).find("CoSimulation")
+    identifier = cosim.get("modelIdentifier", "") if cosim is not None else ""
+    if not identifier:
+        raise ValueError("not an FMU: its model description has no CoSimulation modelIdentifier")
+    done = []
+    for folder in MACOS_FOLDERS[fmi]:
+        loader = fmi_loader(fmi, folder)
+        name = f"binaries/{folder}/{identifier}{MACOS_X86.suffix}"
+        if loader.binary is None:
+            continue
+        if name in entries:
+            raise ValueError(f"{name} is there already: not an FMU as PythonFMU or pythonfmu3 builds them")
+        entries[name] = loader.binary
+        done.append(folder)
+    return done
+
+
+def platforms_of(entries: dict[str, bytes]) -> list[str]:
+    """The ``binaries/`` folders of an FMU's ``entries`` that hold a binary: the platforms the FMU
+    declares (FMI 2.0 and 3.0 both say it by these folders alone)."""
+    return sorted({n.split("/")[1] for n in entries if n.startswith("binaries/") and n.count("/") >= 2})

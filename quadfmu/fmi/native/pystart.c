@@ -25,6 +25,8 @@
  *      home = its sys.base_prefix unless PYTHONHOME is set;
  *   4. libpython3.{13..8}.so.1.0: by soname, then in the distribution's library folders, then
  *      in <prefix>/lib of every python3* found on PATH.  Started with its own default home.
+ * On Windows and macOS: 1, then the places each system keeps its Pythons (find_and_start
+ * below; qfmu_platform_win32.c, qfmu_platform_macos.c).
  * A library is opened into the global scope (Python's own extension modules need its symbols
  * globally); one already mapped privately is promoted.  A library that is not used is closed.
  *
@@ -206,6 +208,9 @@ static int start_with_config(void* py, int how, const char* home, const char* ex
 /* <prefix> of a library in <prefix>/lib/ or <prefix>/lib/<multiarch>/ (or <prefix>/lib64/). */
 static int prefix_of(const char* lib, char* out, size_t size)
 {
+#ifdef __APPLE__
+    if (qfmu_mac_framework_prefix(lib, out, size)) return 1; /* .../Versions/3.X/Python */
+#endif
     char real[QFMU_PATH_MAX];
     if (!qfmu_real_path(lib, real, sizeof real)) snprintf(real, sizeof real, "%s", lib);
     char* slash = strrchr(real, QFMU_SEP);
@@ -353,7 +358,8 @@ static int try_library(const char* path, const char* label, int how, const char*
     return try_handle(py, 1, path, label, how, home);
 }
 
-#ifndef _WIN32 /* Linux: the bundle and the system's libraries (Windows: qfmu_win_python_candidates) */
+#if !defined(_WIN32) && !defined(__APPLE__) /* Linux: the bundle and the system's libraries
+                                            (Windows, macOS: their candidates) */
 /* ---- the bundled interpreter, through the cache ------------------------------------------ */
 static int make_parents(char* path)
 {
@@ -532,6 +538,59 @@ static void find_and_start(void)
              QFMU_MIN_MINOR, trace);
     started = -1;
 }
+#elif defined(__APPLE__)
+/* macOS: the process's Python (the host's own, whichever image of the process has it), else the
+ * libraries of qfmu_mac_python_candidates for 3.13 down to 3.8 (qfmu_platform_macos.c), each
+ * started as any other version is (start_plain: its standard library checked first).  The
+ * bundled and the building interpreters are the Linux build machine's: not for macOS. */
+static void mac_find_and_start(void)
+{
+    read_config();
+    void* sym = qfmu_lib_symbol(QFMU_PROCESS_SCOPE, "Py_IsInitialized");
+    if (sym != NULL) {
+        char where[QFMU_PATH_MAX];
+        if (!qfmu_lib_path_of(sym, 0, where, sizeof where)) snprintf(where, sizeof where, "the host process");
+        if (start(QFMU_PROCESS_SCOPE, where, START_DEFAULT, NULL)) {
+            add_trace("the host process's Python, %s (used)", where);
+            started = 1;
+            return;
+        }
+        add_trace("the host process's Python, %s (%s)", where, why);
+        snprintf(failure, sizeof failure,
+                 "the process has a Python library that cannot be used: %s: %s; no other can be loaded beside it",
+                 where, why);
+        started = -1;
+        return;
+    }
+    add_trace("the host process (no Python in it)");
+    if (cfg.bundle[0]) add_trace("the bundled interpreter (a Linux one: not for macOS)");
+    static qfmu_python_candidate list[32];
+    int any = 0;
+    for (int minor = QFMU_MAX_MINOR; minor >= QFMU_MIN_MINOR; --minor) {
+        int count = qfmu_mac_python_candidates(minor, list, 32);
+        any += count;
+        for (int i = 0; i < count; ++i) {
+            char label[QFMU_PATH_MAX + 200];
+            snprintf(label, sizeof label, "%s, %s", list[i].path, list[i].origin);
+            if (try_library(list[i].path, label, START_DEFAULT, NULL)) {
+                started = 1;
+                return;
+            }
+        }
+    }
+    if (any == 0)
+        add_trace("no libpython3.X.dylib or Python.framework of CPython 3.%d to 3.%d: not beside a python3 on "
+                  "PATH, in pyenv's versions, /Library/Frameworks, Homebrew's /opt/homebrew or /usr/local, "
+                  "nor the Command Line Tools", QFMU_MIN_MINOR, QFMU_MAX_MINOR);
+    snprintf(failure, sizeof failure,
+             "no usable Python found: this FMU needs CPython 3.%d to 3.%d as a shared library or framework (it "
+             "was built with %s). Tried: %s. Install one from python.org, or with Homebrew (brew install "
+             "python@3.12), or pyenv with PYTHON_CONFIGURE_OPTS=--enable-shared; or run the FMU in a "
+             "Python-based importer such as FMPy",
+             QFMU_MIN_MINOR, QFMU_MAX_MINOR, cfg.version[0] ? cfg.version : "an unknown version", trace);
+    started = -1;
+}
+#define find_and_start mac_find_and_start
 #else
 static void find_and_start(void)
 {

@@ -1,7 +1,8 @@
 /*
  * qfmu_platform.c -- the operating-system calls of the native loader (qfmu_platform.h).
  *
- * POSIX (Linux) below; win32 in qfmu_platform_win32.c, included here under #ifdef _WIN32.
+ * POSIX (Linux, macOS) below; win32 in qfmu_platform_win32.c, included here under #ifdef _WIN32;
+ * macOS's Python locations in qfmu_platform_macos.c, included under __APPLE__.
  *
  * SPDX-License-Identifier: MIT
  */
@@ -192,6 +193,9 @@ void qfmu_unlock(void) { pthread_mutex_unlock(&qfmu_mutex); }
 static pthread_mutex_t qfmu_reg_mutex = PTHREAD_MUTEX_INITIALIZER;
 void qfmu_registry_lock(void) { pthread_mutex_lock(&qfmu_reg_mutex); }
 void qfmu_registry_unlock(void) { pthread_mutex_unlock(&qfmu_reg_mutex); }
+#ifdef __APPLE__
+#include "qfmu_platform_macos.c" /* where macOS keeps its Pythons */
+#endif
 #endif
 
 /* ---- at exit: PythonFMU's PyState released before its static destructor ------------------ */

@@ -86,15 +86,28 @@ void qfmu_registry_lock(void);
 void qfmu_registry_unlock(void);
 
 
-#ifdef _WIN32
-/* Windows only (qfmu_platform_win32.c): where this machine keeps its Pythons, best first --
- * PATH, the py launcher's default, the registry's PythonCore entries -- each with where it was
- * found.  Returns how many were written to list. */
+#if defined(_WIN32) || defined(__APPLE__)
+/* A Python library this machine has, with where it was found. */
 typedef struct {
     char path[QFMU_PATH_MAX];
     char origin[160];
 } qfmu_python_candidate;
+#endif
+#ifdef _WIN32
+/* Windows only (qfmu_platform_win32.c): where this machine keeps its Pythons, best first --
+ * PATH, the py launcher's default, the registry's PythonCore entries.  Returns how many were
+ * written to list. */
 int qfmu_win_python_candidates(qfmu_python_candidate* list, int max);
+#endif
+#ifdef __APPLE__
+/* macOS only (qfmu_platform_macos.c): the libraries of CPython 3.minor a user may have, best
+ * first -- the prefix of each python3 on PATH, pyenv's versions, the python.org framework,
+ * Homebrew's (this architecture's folder first), the Command Line Tools' and Xcode's.  Returns
+ * how many were written to list. */
+int qfmu_mac_python_candidates(int minor, qfmu_python_candidate* list, int max);
+/* The prefix (.../Python.framework/Versions/3.X) of a framework build's library lib; 0 if lib
+ * is not a framework's. */
+int qfmu_mac_framework_prefix(const char* lib, char* out, size_t size);
 #endif
 
 #endif
