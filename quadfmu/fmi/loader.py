@@ -169,8 +169,9 @@ def compile_loader(config: dict[str, str] | None = None, headers: bool = True,
     config = dict(python_config() if config is None else config)
     cc, looked_for = find_compiler(target)
     if cc is None:
-        return Loader(None, f"note: no C compiler ({looked_for}) to build the FMUs' native loader for "
-                            f"{target.name}: {_need(config)}", python=config)
+        # the same line for every target: the build prints it once
+        return Loader(None, f"note: no C compiler ({looked_for}) to build the FMUs' native loader: "
+                            f"{_need(config)}", python=config)
     include = sysconfig.get_paths().get("include") or ""
     with tempfile.TemporaryDirectory(prefix="quadfmu_loader_") as tmp:
         # compiled from a fixed relative name in a fresh folder: nothing of the paths of this

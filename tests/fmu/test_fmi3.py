@@ -174,7 +174,7 @@ def test_the_entry_modules_hold_no_logic_of_their_own():
                      re.M)  # the line pythonfmu3's binary looks for
 
 
-def test_the_loader_exports_fmi3_and_needs_only_libc(fmus3, tmp_path):
+def test_the_loader_exports_fmi3_and_needs_only_libc_and_libdl(fmus3, tmp_path):
     readelf = shutil.which("readelf")
     loader = native_loader3()
     if loader.binary is None or readelf is None:
@@ -197,7 +197,8 @@ def test_the_loader_exports_fmi3_and_needs_only_libc(fmus3, tmp_path):
     assert "qfmuProbe" in _dynamic_symbols(readelf, lib)  # what a container in front of it asks
     dynamic = subprocess.run([readelf, "-d", "-W", str(lib)], capture_output=True, text=True,
                              check=True).stdout
-    assert re.findall(r"\(NEEDED\)\s+Shared library: \[(.+?)\]", dynamic) == ["libc.so.6"]
+    # glibc 2.17 (the target) keeps dlopen in libdl
+    assert re.findall(r"\(NEEDED\)\s+Shared library: \[(.+?)\]", dynamic) == ["libc.so.6", "libdl.so.2"]
     src = (ROOT / "quadfmu" / "fmi" / "native" / "pyfmu_loader3.c").read_text()
     assert f"#define QFMU_START_TIME_VR {START_TIME_VR:#X}u".replace("0X", "0x") in src
 
@@ -497,7 +498,9 @@ def test_the_fmi3_containers_have_the_container_loader_in_front_of_fmpys_runtime
         assert "qfmuProbe" in ours, name
         dynamic = subprocess.run([readelf, "-d", "-W", str(lib)], capture_output=True, text=True,
                                  check=True).stdout
-        assert re.findall(r"\(NEEDED\)\s+Shared library: \[(.+?)\]", dynamic) == ["libc.so.6"], name
+        # glibc 2.17 (the target) keeps dlopen in libdl
+        needs = re.findall(r"\(NEEDED\)\s+Shared library: \[(.+?)\]", dynamic)
+        assert needs == ["libc.so.6", "libdl.so.2"], name
         models = list(SYSTEMS[name].components.values())
         assert files[CONTAINER_INNER].decode() == "".join(f"model={m}\n" for m in models), name
     assert loader.binary != native_loader3().binary  # the variant, not the components' loader

@@ -91,7 +91,8 @@ def test_the_loader_is_reproducible_and_exports_only_the_fmi_functions(tmp_path)
     lib.write_bytes(again.binary)
     dynamic = subprocess.run([readelf, "-d", "-W", str(lib)], capture_output=True, text=True,
                              check=True).stdout
-    assert re.findall(r"\(NEEDED\)\s+Shared library: \[(.+?)\]", dynamic) == ["libc.so.6"]
+    # glibc 2.17 (the target) keeps dlopen in libdl
+    assert re.findall(r"\(NEEDED\)\s+Shared library: \[(.+?)\]", dynamic) == ["libc.so.6", "libdl.so.2"]
     symbols = subprocess.run([readelf, "--dyn-syms", "-W", str(lib)], capture_output=True, text=True,
                              check=True).stdout
     defined = {line.split()[7] for line in symbols.splitlines()

@@ -1,15 +1,15 @@
-"""The win64 loader in the FMUs (quadfmu/fmi/loader.py, compile_loader_win64): what the build
-puts in binaries/win64, that the DLL is reproducible (no build path, no timestamp) and exports
-only the FMI functions, and that a build without mingw-w64 says so in one line and ships
+"""The win64 loader in the FMUs (quadfmu/fmi/loader.py, compile_loader_win64, zig's cc for
+x86_64-windows-gnu): what the build puts in binaries/win64, that the DLL is reproducible (no
+build path; a COFF stamp that is a hash of the content, not the time) and exports only the FMI
+functions, and that a build without the toolchain (no ziglang) says so in one line and ships
 PythonFMU's DLL as before. The same for the FMI 3.0 FMUs (compile_loader3_win64, in front of
-pythonfmu3's DLL in binaries/x86_64-windows): the same exports as pythonfmu3's DLL, the same
-one line without mingw-w64. That the DLLs load and behave under Wine is
-tests/interop/test_wine.py."""
+pythonfmu3's DLL in binaries/x86_64-windows): the same exports as pythonfmu3's DLL. That the
+DLLs load and behave under Wine is tests/interop/test_wine.py; every platform's structure,
+tests/fmu/test_binaries.py."""
 
 from __future__ import annotations
 
 import os
-import shutil
 import struct
 import subprocess
 import sys
@@ -20,10 +20,11 @@ import pytest
 
 from quadfmu.fmi.loader import (
     CONTAINER_RUNTIME_WIN64,
-    MINGW,
     PLATFORM3_WIN64,
     REAL_BINARY3_WIN64,
     REAL_BINARY_WIN64,
+    WIN64,
+    compile_loader,
     compile_loader3_win64,
     compile_loader_win64,
     container_loader3_win64,
@@ -44,7 +45,14 @@ FMI2_CS = {
     "fmi2DoStep", "fmi2CancelStep", "fmi2GetStatus", "fmi2GetRealStatus", "fmi2GetIntegerStatus",
     "fmi2GetBooleanStatus", "fmi2GetStringStatus",
 }
-needs_mingw = pytest.mark.skipif(shutil.which(MINGW) is None, reason=f"no mingw-w64 ({MINGW} on PATH)")
+UCRT = "api-ms-win-crt-"
+"""The universal C runtime's API sets (Windows 10 on; an update before): zig links against them."""
+
+
+def system_dlls_only(imports: list[str]) -> bool:
+    """ADVAPI32, KERNEL32 and the UCRT: no python3.dll, no libgcc, no Visual C++ runtime DLL."""
+    return {"ADVAPI32.dll", "KERNEL32.dll"} <= set(imports) and all(
+        n in ("ADVAPI32.dll", "KERNEL32.dll") or n.startswith(UCRT) for n in imports)
 
 
 def entries(path: Path) -> dict[str, bytes]:
@@ -75,21 +83,12 @@ def pe_timestamps(data: bytes) -> tuple[int, int]:
 
 
 def pe_imports_and_exports(data: bytes, tmp_path: Path) -> tuple[list[str], set[str]]:
-    """The DLLs a PE file imports and the names it exports, as objdump reads them."""
-    objdump = shutil.which("x86_64-w64-mingw32-objdump")
-    if objdump is None:
-        pytest.skip("no x86_64-w64-mingw32-objdump (binutils-mingw-w64)")
-    dll = tmp_path / "dump.dll"
-    dll.write_bytes(data)
-    dump = subprocess.run([objdump, "-p", str(dll)], capture_output=True, text=True, check=True).stdout
-    dll.unlink()
-    imports = sorted(line.split(":", 1)[1].strip() for line in dump.splitlines() if "DLL Name:" in line)
-    table = dump.split("[Ordinal/Name Pointer] Table", 1)[1].split("\n\n", 1)[0]
-    exported = {line.split("]")[-1].strip() for line in table.splitlines() if line.strip().startswith("[")}
-    return imports, exported
+    """The DLLs a PE file imports and the names it exports, as lief (the test extra) reads them."""
+    lief = pytest.importorskip("lief", reason="lief (pip install -e .[test]) reads PE files")
+    dll = lief.PE.parse(list(data))
+    return sorted(i.name for i in dll.imports), {e.name for e in dll.get_export().entries}
 
 
-@needs_mingw
 @pytest.mark.parametrize("comp", list(ALL_FMUS))
 def test_every_fmu_has_the_win64_loader_in_front_of_pythonfmus_dll(built, comp, tmp_path):
     loader = native_loader_win64()
@@ -104,7 +103,6 @@ def test_every_fmu_has_the_win64_loader_in_front_of_pythonfmus_dll(built, comp, 
         [f"binaries/win64/{model}.dll", f"binaries/win64/{REAL_BINARY_WIN64}"])
 
 
-@needs_mingw
 def test_the_container_embeds_the_inner_fmus_win64_loaders_behind_its_own(built):
     box = entries(built.container)
     # its own: the container variant in front of FMPy's runtime (tests/interop/test_wine.py)
@@ -118,75 +116,45 @@ def test_the_container_embeds_the_inner_fmus_win64_loaders_behind_its_own(built)
             assert box[f"resources/{model}/{name}"] == inner[name], (model, name)
 
 
-@needs_mingw
 def test_the_win64_loader_is_reproducible_and_exports_only_the_fmi_functions(tmp_path):
     again = compile_loader_win64()
+    fresh = compile_loader(target=WIN64, cache=False)
     binary = native_loader_win64().binary
-    assert again.binary == binary
-    assert pe_timestamps(binary) == (0, 0)  # -Wl,--no-insert-timestamp
+    assert again.binary == binary == fresh.binary
+    coff, export = pe_timestamps(binary)
+    assert export == 0 and coff == pe_timestamps(fresh.binary)[0]  # a hash of the content, not a time
     for path in {str(ROOT), "/work/", "/root/", "/tmp/", sys.base_prefix}:
         assert path.encode() not in binary, path
-    objdump = shutil.which("x86_64-w64-mingw32-objdump")
-    if objdump is None:
-        pytest.skip("no x86_64-w64-mingw32-objdump (binutils-mingw-w64)")
-    dll = tmp_path / "loader.dll"
-    dll.write_bytes(binary)
-    dump = subprocess.run([objdump, "-p", str(dll)], capture_output=True, text=True, check=True).stdout
-    imports = sorted(line.split(":", 1)[1].strip() for line in dump.splitlines() if "DLL Name:" in line)
-    assert imports == ["ADVAPI32.dll", "KERNEL32.dll", "msvcrt.dll"]  # system DLLs only: no libgcc DLL
-    table = dump.split("[Ordinal/Name Pointer] Table", 1)[1].split("\n\n", 1)[0]
-    exported = {line.split("]")[-1].strip() for line in table.splitlines() if line.strip().startswith("[")}
+    imports, exported = pe_imports_and_exports(binary, tmp_path)
+    assert system_dlls_only(imports), imports
     # qfmuProbe: for a container; qfmuDirectCalls: for a host that keeps the GIL (quadfmu's master)
     assert exported == FMI2_CS | {"finalizePythonInterpreter", "qfmuProbe", "qfmuDirectCalls"}
 
 
-def test_without_mingw_the_build_says_so_in_one_line_and_ships_pythonfmus_dll(built, tmp_path):
-    # a PATH with the Linux C toolchain but no mingw-w64: the Linux loader is built as usual
-    tools = tmp_path / "bin"
-    tools.mkdir()
-    cc = shutil.which("cc") or shutil.which("gcc")
-    for name in ("cc", "gcc", "as", "ld", "ld.bfd"):
-        found = shutil.which(name)
-        if found:
-            (tools / name).symlink_to(found)
-    env = {k: v for k, v in os.environ.items() if k != "CC"}
-    env["PATH"] = str(tools)
-    code = ("import sys; from quadfmu.fmi.build import build_all; "
+def test_without_the_toolchain_the_build_says_so_in_one_line_and_ships_pythonfmus_binaries(tmp_path):
+    """No ziglang (zig_cc finds none) and no $CC: one line says what the FMUs then need, the FMUs
+    keep PythonFMU's binaries as they are and declare no platform they have no binary for (no
+    darwin64: PythonFMU ships none)."""
+    code = ("import sys; import quadfmu.fmi.loader as L; L.zig_cc = lambda: None; "
+            "from quadfmu.fmi.build import build_all; "
             "build_all(sys.argv[1], sys.argv[2], container=False, standalone=False)")  # the quick build
+    env = {k: v for k, v in os.environ.items() if k != "CC"}
     proc = subprocess.run([sys.executable, "-c", code, str(tmp_path / "fmus"), str(tmp_path / "ssp")],
-                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     notes = [line for line in proc.stdout.splitlines() if line.startswith("note:")]
-    win64 = [line for line in notes if "win64" in line]
-    assert len(win64) == 1, proc.stdout
-    assert f"no mingw-w64 ({MINGW} on PATH)" in win64[0]
-    assert "PythonFMU's DLL" in win64[0] and "python3.dll" in win64[0] and "docs/interop.md" in win64[0]
-    if cc:
-        assert notes == win64, proc.stdout  # the Linux loader was built: its note is not there
-    for comp, model in ALL_FMUS.items():
+    assert len(notes) == 1, proc.stdout
+    assert "no C compiler (the ziglang package (pip install ziglang))" in notes[0]
+    assert "LD_PRELOAD=" in notes[0] and "docs/interop.md" in notes[0]
+    for model in ALL_FMUS.values():
         files = entries(tmp_path / "fmus" / f"{model}.fmu")
         assert f"binaries/win64/{REAL_BINARY_WIN64}" not in files
-        dll = files[f"binaries/win64/{model}.dll"]
-        assert is_pythonfmu_dll(dll)  # PythonFMU's, as before the win64 loader existed
-        if shutil.which(MINGW):
-            assert dll == entries(built.fmus[comp])[f"binaries/win64/{REAL_BINARY_WIN64}"]
-
-
-def test_no_fmu_carries_a_macos_binary(built):
-    """What a macOS user gets (docs/interop.md, macOS): no darwin64 binary in any FMU, neither
-    a component nor a container, so no tool is told that the FMUs run there."""
-    from quadfmu.fmi.packaging import SYSTEMS
-
-    boxes = [box for _, box in built.systems.values() if box is not None]
-    assert boxes and len(boxes) == len(SYSTEMS)  # every system has its container
-    for fmu in [*built.fmus.values(), *boxes]:
-        platforms = {name.split("/")[1] for name in entries(fmu) if name.startswith("binaries/")}
-        assert platforms == {"linux64", "win64"}, (fmu.name, platforms)
+        assert is_pythonfmu_dll(files[f"binaries/win64/{model}.dll"])  # PythonFMU's, unwrapped
+        assert sorted({n.split("/")[1] for n in files if n.startswith("binaries/")}) == ["linux64", "win64"]
 
 
 # ---- FMI 3.0 ----------------------------------------------------------------------------------
 
-@needs_mingw
 @pytest.mark.parametrize("comp", list(ALL_FMUS))
 def test_every_fmi3_fmu_has_the_win64_loader_in_front_of_pythonfmu3s_dll(built3, comp, tmp_path):
     loader = native_loader3_win64()
@@ -205,16 +173,15 @@ def test_every_fmi3_fmu_has_the_win64_loader_in_front_of_pythonfmu3s_dll(built3,
     assert files[f"{folder}/{REAL_BINARY3_WIN64}"] != fmi2
 
 
-@needs_mingw
 def test_the_fmi3_win64_loader_is_reproducible_and_exports_what_pythonfmu3s_dll_does(built3, tmp_path):
     again = compile_loader3_win64()
     binary = native_loader3_win64().binary
     assert again.binary == binary
-    assert pe_timestamps(binary) == (0, 0)  # -Wl,--no-insert-timestamp
+    assert pe_timestamps(binary)[1] == 0  # the COFF stamp: a hash of the content (test above)
     for path in {str(ROOT), "/work/", "/root/", "/tmp/", sys.base_prefix}:
         assert path.encode() not in binary, path
     imports, exported = pe_imports_and_exports(binary, tmp_path)
-    assert imports == ["ADVAPI32.dll", "KERNEL32.dll", "msvcrt.dll"]  # system DLLs only
+    assert system_dlls_only(imports), imports
     real = entries(built3.fmus3["plant"])[f"binaries/{PLATFORM3_WIN64}/{REAL_BINARY3_WIN64}"]
     real_imports, real_exported = pe_imports_and_exports(real, tmp_path)
     assert "python3.dll" in real_imports  # why pythonfmu3's DLL alone loads only beside a Python
@@ -224,7 +191,6 @@ def test_the_fmi3_win64_loader_is_reproducible_and_exports_what_pythonfmu3s_dll_
     assert exported == fmi3 | {"finalizePythonInterpreter", "qfmuProbe", "qfmuDirectCalls"}
 
 
-@needs_mingw
 def test_the_fmi3_containers_have_the_win64_container_loader_in_front_of_fmpys_dll(built3, tmp_path):
     """binaries/x86_64-windows/container_fmu.dll is the FMI 3.0 loader's container variant (it checks
     the inner FMUs first: tests/interop/test_wine.py), FMPy's DLL beside it, both exporting the
@@ -245,22 +211,21 @@ def test_the_fmi3_containers_have_the_win64_container_loader_in_front_of_fmpys_d
         assert len(fmi3) == 75 and ours == fmi3 | extra, name
 
 
-def test_without_mingw_the_fmi3_loader_gives_the_fmi2_note_said_once(tmp_path):
-    """No mingw-w64: the FMI 3.0 win64 loader has the FMI 2.0 loader's one line, so build_all3
-    prints nothing more (notes3: build_all said it); the FMUs keep pythonfmu3's DLL (wrap_binary3_win64
+def test_without_the_toolchain_the_fmi3_loaders_give_the_fmi2_note_said_once():
+    """No ziglang: every FMI 3.0 loader has the FMI 2.0 loader's one line, so build_all3 prints
+    nothing more (notes3: build_all said it); the FMUs keep pythonfmu3's DLL (wrap_binary3_win64
     does nothing without a loader)."""
-    code = ("from quadfmu.fmi.build import notes3; "
+    code = ("import quadfmu.fmi.loader as L; L.zig_cc = lambda: None; "
+            "from quadfmu.fmi.build import notes3, platform_notes; "
             "from quadfmu.fmi.loader import native_loader3_win64 as a, native_loader_win64 as b, "
             "wrap_binary3_win64 as wrap; "
             "entries = {'binaries/x86_64-windows/X.dll': b'theirs'}; "
-            "print(a().binary is None, a().note == b().note, [n for n in notes3() if 'win64' in n] == [], "
+            "print(a().binary is None, a().note == b().note, notes3() == [], platform_notes('3.0') == [], "
             "wrap(entries, a()), entries == {'binaries/x86_64-windows/X.dll': b'theirs'}); print(a().note)")
     env = {k: v for k, v in os.environ.items() if k != "CC"}
-    env["PATH"] = str(tmp_path)  # nothing on it
     proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True,
                           timeout=120)
     assert proc.returncode == 0, proc.stderr
     same, note = proc.stdout.splitlines()
-    assert same == "True True True False True"
-    assert f"no mingw-w64 ({MINGW} on PATH)" in note and "x86_64-windows" in note and "pythonfmu3's" in note
-    assert "python3.dll" in note and "docs/interop.md" in note
+    assert same == "True True True True False True"
+    assert "no C compiler (the ziglang package (pip install ziglang))" in note and "docs/interop.md" in note
