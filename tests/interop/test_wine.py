@@ -1,7 +1,7 @@
 """The FMUs' win64 DLLs under Wine (docs/interop.md, Windows): what can be checked of Windows on
 a Linux machine with no Windows Python.
 
-A small win64 host (c_host/fmi2_host_win.c, compiled with mingw-w64) LoadLibrary's each FMU's
+A small win64 host (c_host/fmi2_host_win.c, compiled with zig's cc, as the loader is) LoadLibrary's each FMU's
 binaries/win64 DLL, checks that it exports every FMI 2.0 co-simulation function, and calls
 fmi2Instantiate with a logger. With no Python the answer must be NULL after one fmi2Error that
 says what was looked for, and the host exits normally (Wine's exit status is the host's, never
@@ -22,13 +22,13 @@ from pathlib import Path
 
 import pytest
 
-from quadfmu.fmi.loader import MINGW, PLATFORM3_WIN64, REAL_BINARY3_WIN64, REAL_BINARY_WIN64
+from quadfmu.fmi.loader import PLATFORM3_WIN64, REAL_BINARY3_WIN64, REAL_BINARY_WIN64, WIN64, zig_cc
 from quadfmu.fmi.packaging import ALL_FMUS
 
 HERE = Path(__file__).resolve().parent
 pytestmark = [
     pytest.mark.slow,  # a Wine prefix takes seconds to make; every wine process ~0.5 s
-    pytest.mark.skipif(shutil.which(MINGW) is None, reason=f"no mingw-w64 ({MINGW} on PATH)"),
+    pytest.mark.skipif(zig_cc() is None, reason="no ziglang (pip install ziglang): the win64 C toolchain"),
     pytest.mark.skipif(shutil.which("wine") is None, reason="no Wine (Debian: apt-get install wine wine64)"),
 ]
 NOT_FOUND = 5  # fmi2_host_win's exit status when fmi2Instantiate returns NULL
@@ -101,8 +101,8 @@ def tools(wine, tmp_path_factory):
     out = tmp_path_factory.mktemp("wine_tools")
 
     def cc(*args: str) -> None:
-        proc = subprocess.run([MINGW, "-O2", "-std=c99", "-Wall", *args], capture_output=True, text=True,
-                              timeout=120)
+        proc = subprocess.run([*zig_cc(), "-target", WIN64.triple, "-O2", "-std=c99", "-Wall", *args],
+                              capture_output=True, text=True, timeout=600)
         assert proc.returncode == 0, proc.stderr
 
     cc("-o", str(out / "fmi2_host_win.exe"), str(HERE / "c_host" / "fmi2_host_win.c"))
