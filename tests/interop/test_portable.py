@@ -257,3 +257,83 @@ def test_fmpy_under_each_python_gives_the_results_of_311_bit_for_bit(xy, unzippe
     for case in cases:
         assert other["results"][case]["outputs"] == ref["results"][case]["outputs"]
         assert other["results"][case]["rows"] == ref["results"][case]["rows"], case
+
+
+# ---- no libstdc++, only the target's Python 3.9 (RHEL/Rocky 9's) ---------------------------------
+
+LIBSTDCXX = sorted({*glob.glob("/usr/lib/x86_64-linux-gnu/libstdc++.so*"),
+                    *glob.glob("/usr/lib64/libstdc++.so*"), *glob.glob("/usr/local/lib*/libstdc++.so*")})
+COMPONENTS = ("plant", "controller", "wind", "position")
+
+
+def _needs_libstdcxx(fmu: Path, folder: str) -> list[str]:
+    """The files of ``fmu``'s ``binaries/<folder>/`` whose dynamic section names libstdc++."""
+    import zipfile
+
+    with zipfile.ZipFile(fmu) as zf:
+        return [n for n in zf.namelist() if n.startswith(f"binaries/{folder}/")
+                and b"libstdc++.so.6" in zf.read(n)]
+
+
+def _cxx_shipped(built3) -> list[str]:
+    pairs = ((built3.fmus, "linux64"), (built3.fmus3, "x86_64-linux"))
+    return [f"{fmu.name}: {name}" for fmus, folder in pairs for fmu in fmus.values()
+            for name in _needs_libstdcxx(fmu, folder)]
+
+
+@pytest.fixture(scope="module")
+def unzipped3(built3, tmp_path_factory):
+    from fmpy import extract, read_model_description
+
+    out = {}
+    for case in COMPONENTS:
+        folder = Path(extract(str(built3.fmus3[case]), unzipdir=str(tmp_path_factory.mktemp(f"{case}3"))))
+        out[case] = (folder, read_model_description(str(folder)))
+    return out
+
+
+def test_the_component_fmus_run_in_a_c_host_with_no_libstdcxx_and_only_python_39(
+        request, host, fmi3_host, unzipped, unzipped3, built3, tmp_path):  # noqa: F811
+    """A RHEL/Rocky 9 as far as the FMUs can tell: no libstdc++ anywhere (every copy hidden under
+    a whiteout) and pyenv's 3.9 the only Python (its bin on PATH, its libpython3.9 the only one);
+    the four FMI 2.0 components in the project's FMI 2.0 C host and the four FMI 3.0 ones in the
+    FMI 3.0 C host, from FMUs without their bundle, each on 3.9 and each CSV byte-identical to
+    the run of the same host with everything visible. While PythonFMU's or pythonfmu3's C++
+    export binaries are in the FMUs' run-time path (they need libstdc++), this is expected to
+    fail: the FMUs cannot load there (docs/interop.md, Floors)."""
+    cxx = _cxx_shipped(built3)
+    if cxx:
+        request.applymarker(pytest.mark.xfail(strict=True, reason="the FMUs ship C++ binaries that need "
+                                              f"libstdc++: {', '.join(cxx[:2])}, ..."))
+    prefix = next((p for p in sorted(PYENV.glob("3.9.*")) if (p / "lib" / "libpython3.9.so.1.0").is_file()),
+                  None)
+    if prefix is None:
+        pytest.skip("no pyenv Python 3.9 with a shared library")
+    if not LIBSTDCXX:
+        pytest.skip("no libstdc++ on this machine to hide")
+    dirs, files = every_python_but(prefix.name)
+    files = files + LIBSTDCXX
+    env = {"PATH": f"{prefix}/bin:/usr/bin:/bin", "XDG_CACHE_HOME": str(tmp_path / "cache")}
+    # what the namespace shows: no libstdc++, no other libpython
+    probe = run_hidden(tmp_path, ["sh", "-c", "ls /usr/lib/x86_64-linux-gnu/ | grep -c -e 'libstdc++\\.so' "
+                                  "-e 'libpython.*\\.so' || true"], env, dirs, files)
+    assert probe.returncode == 0 and probe.stdout.strip() == "0", probe.stdout + probe.stderr
+    lib = prefix / "lib" / "libpython3.9.so.1.0"
+    runs = []
+    for case in COMPONENTS:
+        folder, md = unzipped[case]
+        runs.append((case, without_bundle(folder, tmp_path / "2"), folder,
+                     lambda f, csv, md=md, case=case: command(host, f, md, csv, case)))
+        folder3, md3 = unzipped3[case]
+        runs.append((f"{case}3", without_bundle(folder3, tmp_path / "3"), folder3,
+                     lambda f, csv, md=md3: [str(fmi3_host), str(f), md.coSimulation.modelIdentifier,
+                                             md.instantiationToken, "0.5", "0.001", str(csv), "--logging"]))
+    for name, plain, full, cmd in runs:
+        csv, ref_csv = tmp_path / f"{name}.csv", tmp_path / f"{name}.ref.csv"
+        proc = run_hidden(tmp_path, cmd(plain, csv), env, dirs, files)
+        assert proc.returncode == 0, (name, proc.stderr[-3000:])
+        assert f"Python {prefix.name} started from {lib}" in proc.stderr, name
+        ref = subprocess.run(["env", "-i", "PATH=/usr/bin:/bin", f"XDG_CACHE_HOME={tmp_path / 'cache'}",
+                              *cmd(full, ref_csv)], capture_output=True, text=True, timeout=300)
+        assert ref.returncode == 0, (name, ref.stderr[-2000:])
+        assert csv.read_bytes() == ref_csv.read_bytes(), name
