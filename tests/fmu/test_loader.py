@@ -110,15 +110,12 @@ def build_in_subprocess(tmp_path: Path, env: dict[str, str]) -> subprocess.Compl
                           cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
 
 
-@pytest.mark.parametrize("how", ["CC names a compiler that does not exist", "no compiler on PATH"])
-def test_a_build_without_a_compiler_succeeds_with_one_note(built, tmp_path, how):
+def test_a_build_without_a_compiler_succeeds_with_one_note(built, tmp_path):
+    """$CC names a compiler that does not exist: linux64 keeps PythonFMU's binary, with one line
+    (no ziglang at all: test_loader_win64.py; an empty PATH no longer matters: zig's cc comes with
+    the interpreter, test_binaries.py)."""
     env = {k: v for k, v in os.environ.items() if k != "CC"}
-    if how.startswith("CC"):
-        env["CC"] = "/nonexistent/bin/cc"
-    else:
-        empty = tmp_path / "bin"
-        empty.mkdir()
-        env["PATH"] = str(empty)
+    env["CC"] = "/nonexistent/bin/cc"
     proc = build_in_subprocess(tmp_path, env)
     assert proc.returncode == 0, proc.stderr
     lines = proc.stdout.splitlines()
