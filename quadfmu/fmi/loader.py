@@ -16,9 +16,12 @@ container FMUs get the loader's container variant (``QFMU_CONTAINER``) in front 
 container runtime: it checks that every inner FMU can start before the runtime, which aborts
 the host on a failed inner FMU, sees the call.
 
-Where the loader cannot be built (no C compiler, not x86-64 Linux, the compile fails) the
+Every build compiles the loader for every platform of :data:`TARGETS` (linux64 for glibc 2.17
+on, win64, both macOS architectures) with zig's cc from the ``ziglang`` package, a dependency,
+never with whatever compiler the machine has (``$CC`` may still compile linux64), so two machines
+give the same bytes. Where the loader cannot be built (no ziglang, the compile fails) the
 build still succeeds with PythonFMU's binary as it is, and :func:`native_loader` carries the
-one-line note the build prints. Everything here is deterministic: one compiler and one
+one-line note the build prints. Everything here is deterministic: one toolchain and one
 interpreter give the same bytes, so the FMUs stay byte-reproducible.
 """
 

@@ -31,20 +31,11 @@ from quadfmu.fmi.loader import (
     universal,
 )
 from quadfmu.fmi.packaging import ALL_FMUS
+from test_loader_win64 import FMI2_CS  # the 34 fmi2 co-simulation functions
 
 lief = pytest.importorskip("lief", reason="lief (pip install -e .[test]) reads the ELF, PE and Mach-O files")
 
 ROOT = Path(__file__).resolve().parents[2]
-FMI2_CS = {
-    "fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate", "fmi2FreeInstance",
-    "fmi2SetupExperiment", "fmi2EnterInitializationMode", "fmi2ExitInitializationMode", "fmi2Terminate",
-    "fmi2Reset", "fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean", "fmi2GetString", "fmi2SetReal",
-    "fmi2SetInteger", "fmi2SetBoolean", "fmi2SetString", "fmi2GetFMUstate", "fmi2SetFMUstate",
-    "fmi2FreeFMUstate", "fmi2SerializedFMUstateSize", "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate",
-    "fmi2GetDirectionalDerivative", "fmi2SetRealInputDerivatives", "fmi2GetRealOutputDerivatives",
-    "fmi2DoStep", "fmi2CancelStep", "fmi2GetStatus", "fmi2GetRealStatus", "fmi2GetIntegerStatus",
-    "fmi2GetBooleanStatus", "fmi2GetStringStatus",
-}
 OURS = {"finalizePythonInterpreter", "qfmuProbe", "qfmuDirectCalls"}
 """What the loader exports beside the FMI functions (a container's probe, quadfmu's master)."""
 

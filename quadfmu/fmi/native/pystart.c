@@ -489,6 +489,34 @@ static int try_version(int minor)
 #endif
 
 /* ---- finding Python, once ---------------------------------------------------------------- */
+#if defined(_WIN32) || defined(__APPLE__)
+/* Step 1 on Windows and macOS: the process's own Python, used as it is if running.  Sets started
+ * (1 or -1) and returns 1 when the process has one, else traces that it has none and returns 0.
+ * A Python the process has but that cannot be used stops the search: a second one beside it
+ * would be shadowed by it (Windows: PythonFMU's import of python3.dll binds to the one loaded). */
+static int use_process_python(void)
+{
+    void* sym = qfmu_lib_symbol(QFMU_PROCESS_SCOPE, "Py_IsInitialized");
+    if (sym == NULL) {
+        add_trace("the host process (no Python in it)");
+        return 0;
+    }
+    char where[QFMU_PATH_MAX];
+    if (!qfmu_lib_path_of(sym, 0, where, sizeof where)) snprintf(where, sizeof where, "the host process");
+    if (start(QFMU_PROCESS_SCOPE, where, START_DEFAULT, NULL)) {
+        add_trace("the host process's Python, %s (used)", where);
+        started = 1;
+        return 1;
+    }
+    add_trace("the host process's Python, %s (%s)", where, why);
+    snprintf(failure, sizeof failure,
+             "the process has a Python library that cannot be used: %s: %s; no other can be loaded beside it",
+             where, why);
+    started = -1;
+    return 1;
+}
+#endif
+
 #ifdef _WIN32
 /* Windows: the process's Python, else the Pythons of qfmu_win_python_candidates (PATH, the py
  * launcher's default, the registry's PythonCore entries; qfmu_platform_win32.c), each started
@@ -497,25 +525,7 @@ static int try_version(int minor)
 static void find_and_start(void)
 {
     read_config();
-    if (qfmu_lib_symbol(QFMU_PROCESS_SCOPE, "Py_IsInitialized") != NULL) {
-        char where[QFMU_PATH_MAX];
-        void* sym = qfmu_lib_symbol(QFMU_PROCESS_SCOPE, "Py_IsInitialized");
-        if (!qfmu_lib_path_of(sym, 0, where, sizeof where)) snprintf(where, sizeof where, "the host process");
-        if (start(QFMU_PROCESS_SCOPE, where, START_DEFAULT, NULL)) {
-            add_trace("the host process's Python, %s (used)", where);
-            started = 1;
-            return;
-        }
-        add_trace("the host process's Python, %s (%s)", where, why);
-        /* as on Linux: PythonFMU's import of python3.dll would bind to the one loaded already */
-        snprintf(failure, sizeof failure,
-                 "the process has a Python library that cannot be used: %s: %s; no other can be loaded beside it",
-                 where, why);
-        started = -1;
-        return;
-    } else {
-        add_trace("the host process (no Python in it)");
-    }
+    if (use_process_python()) return;
     static qfmu_python_candidate list[24];
     int count = qfmu_win_python_candidates(list, 24);
     for (int i = 0; i < count; ++i) {
@@ -546,23 +556,7 @@ static void find_and_start(void)
 static void mac_find_and_start(void)
 {
     read_config();
-    void* sym = qfmu_lib_symbol(QFMU_PROCESS_SCOPE, "Py_IsInitialized");
-    if (sym != NULL) {
-        char where[QFMU_PATH_MAX];
-        if (!qfmu_lib_path_of(sym, 0, where, sizeof where)) snprintf(where, sizeof where, "the host process");
-        if (start(QFMU_PROCESS_SCOPE, where, START_DEFAULT, NULL)) {
-            add_trace("the host process's Python, %s (used)", where);
-            started = 1;
-            return;
-        }
-        add_trace("the host process's Python, %s (%s)", where, why);
-        snprintf(failure, sizeof failure,
-                 "the process has a Python library that cannot be used: %s: %s; no other can be loaded beside it",
-                 where, why);
-        started = -1;
-        return;
-    }
-    add_trace("the host process (no Python in it)");
+    if (use_process_python()) return;
     if (cfg.bundle[0]) add_trace("the bundled interpreter (a Linux one: not for macOS)");
     static qfmu_python_candidate list[32];
     int any = 0;
