@@ -17,6 +17,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from test_loader_win64 import FMI2_CS  # the 34 fmi2 co-simulation functions
 
 from quadfmu.fmi.loader import (
     FMI2_PLATFORMS,
@@ -31,7 +32,6 @@ from quadfmu.fmi.loader import (
     universal,
 )
 from quadfmu.fmi.packaging import ALL_FMUS
-from test_loader_win64 import FMI2_CS  # the 34 fmi2 co-simulation functions
 
 lief = pytest.importorskip("lief", reason="lief (pip install -e .[test]) reads the ELF, PE and Mach-O files")
 
