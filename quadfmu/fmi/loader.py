@@ -148,7 +148,10 @@ def _flags(target: Target, tmp: str) -> tuple[list[str], list[str]]:
         return ([*common, "-fPIC", "-fvisibility=hidden"],
                 ["-shared", "-Wl,-install_name,@loader_path/quadfmu-loader.dylib"])
     return ([*common, "-fPIC", "-fvisibility=hidden"],
-            ["-shared", "-Wl,--no-undefined", "-Wl,--build-id=none", "-ldl", "-lpthread"])
+            # -z nodelete: the loader stays mapped after a host dlcloses it (FMPy does): its atexit
+            # handler (qfmu_finalize_at_exit) must outlive it, and zig links no crtbeginS.o whose
+            # __cxa_finalize would drop the handler at dlclose, as gcc's does
+            ["-shared", "-Wl,--no-undefined", "-Wl,--build-id=none", "-Wl,-z,nodelete", "-ldl", "-lpthread"])
 
 
 def compile_loader(config: dict[str, str] | None = None, headers: bool = True,
