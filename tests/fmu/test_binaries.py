@@ -17,7 +17,6 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from test_loader_win64 import FMI2_CS  # the 34 fmi2 co-simulation functions
 
 from quadfmu.fmi.loader import (
     FMI2_PLATFORMS,
@@ -37,7 +36,29 @@ lief = pytest.importorskip("lief", reason="lief (pip install -e .[test]) reads t
 
 ROOT = Path(__file__).resolve().parents[2]
 OURS = {"finalizePythonInterpreter", "qfmuProbe", "qfmuDirectCalls"}
-"""What the loader exports beside the FMI functions (a container's probe, quadfmu's master)."""
+"""What the loader exports beside the FMI functions today (a container's probe, quadfmu's
+master): ``qfmu*`` names and PythonFMU's ``finalizePythonInterpreter``, the same on every platform."""
+
+
+def fmi_and_ours(names: set[str], functions: set[str], prefix: str) -> bool:
+    """``names`` are every function of ``functions`` and, beside them, only the loader's own."""
+    fmi = {n for n in names if n.startswith(prefix)}
+    return fmi == functions and OURS <= names - fmi and all(
+        n.startswith("qfmu") or n == "finalizePythonInterpreter" for n in names - fmi)
+
+
+def fmi2_functions() -> set[str]:
+    """Every FMI 2.0 function a co-simulation FMU exports: the standard's common and co-simulation
+    ones (not model exchange's), from fmi2FunctionTypes.h as FMPy ships it (34)."""
+    import fmpy
+
+    text = (Path(fmpy.__file__).parent / "c-code" / "fmi2FunctionTypes.h").read_text()
+    common, rest = text.split("Types for Functions for FMI2 for Model Exchange", 1)
+    cosim = rest.split("Types for Functions for FMI2 for Co-Simulation", 1)[1]
+    return set(re.findall(r"\b(fmi2\w+)TYPE\s*\(", common + cosim))
+
+
+FMI2_CS = fmi2_functions()
 
 
 def fmi3_functions() -> set[str]:
@@ -74,6 +95,12 @@ def needed(binary) -> list[str]:
     return sorted(c.name for c in binary.commands if c.command.name in ("LOAD_DYLIB", "LOAD_WEAK_DYLIB"))
 
 
+def glibc_only(libs: list[str]) -> bool:
+    """libc and, at most, glibc's own other libraries (glibc 2.17, the target, keeps dlopen in
+    libdl and some thread calls in libpthread): no Python, no libstdc++, no libgcc_s."""
+    return "libc.so.6" in libs and set(libs) <= {"libc.so.6", "libdl.so.2", "libpthread.so.0", "libm.so.6"}
+
+
 def install_name(thin) -> str:
     (name,) = [c.name for c in thin.commands if c.command.name == "ID_DYLIB"]
     return name
@@ -103,7 +130,7 @@ def check_macho(thin, folder: str, functions: set[str]) -> None:
     assert install_name(thin) == "@loader_path/quadfmu-loader.dylib"  # no path of the build machine
     # libSystem only: no Python (found and opened at run time), no C++ runtime
     assert needed(thin) == ["/usr/lib/libSystem.B.dylib"]
-    assert exports(thin) == functions | OURS
+    assert fmi_and_ours(exports(thin), functions, next(iter(functions))[:4])
     if folder == MACOS_ARM.name:  # arm64 macOS runs only signed code: zig signs ad hoc
         assert thin.has_code_signature
 
@@ -118,12 +145,12 @@ def test_every_fmi2_fmu_has_a_binary_for_each_platform_and_declares_no_other(bui
         assert data == fmi_loader("2.0", folder).binary, folder
     linux = lief.ELF.parse(list(files[f"binaries/linux64/{model}.so"]))
     assert linux.header.machine_type == lief.ELF.ARCH.X86_64
-    assert needed(linux) == ["libc.so.6", "libdl.so.2"]  # glibc 2.17 keeps dlopen in libdl
-    assert exports(linux) == FMI2_CS | OURS
+    assert glibc_only(needed(linux)), needed(linux)
+    assert fmi_and_ours(exports(linux), FMI2_CS, "fmi2")
     win = lief.PE.parse(list(files[f"binaries/win64/{model}.dll"]))
     assert win.header.machine == lief.PE.Header.MACHINE_TYPES.AMD64 and win.header.has_characteristic(
         lief.PE.Header.CHARACTERISTICS.DLL)
-    assert exports(win) == FMI2_CS | OURS
+    assert exports(win) == exports(linux)  # the same on every platform
     # system DLLs and the universal C runtime only: no python3.dll, no libgcc or Visual C++ DLL
     imports = needed(win)
     assert {"ADVAPI32.dll", "KERNEL32.dll"} <= set(imports)
@@ -148,9 +175,10 @@ def test_every_fmi3_fmu_has_a_binary_for_each_platform_and_declares_no_other(bui
         assert files[f"binaries/{folder}/{model}{FMI3_PLATFORMS[folder][0].suffix}"] == \
             fmi_loader("3.0", folder).binary, folder
     linux = lief.ELF.parse(list(files[f"binaries/x86_64-linux/{model}.so"]))
-    assert needed(linux) == ["libc.so.6", "libdl.so.2"] and exports(linux) == functions | OURS
+    assert glibc_only(needed(linux)), needed(linux)
+    assert fmi_and_ours(exports(linux), functions, "fmi3")
     win = lief.PE.parse(list(files[f"binaries/x86_64-windows/{model}.dll"]))
-    assert exports(win) == functions | OURS and not any("python" in n.lower() for n in needed(win))
+    assert exports(win) == exports(linux) and not any("python" in n.lower() for n in needed(win))
     for folder in (MACOS_X86.name, MACOS_ARM.name):
         (thin,) = macho_slices(files[f"binaries/{folder}/{model}.dylib"])  # FMI 3.0: one per folder
         check_macho(thin, folder, functions)

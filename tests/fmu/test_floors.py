@@ -15,8 +15,6 @@ from pathlib import Path
 
 import pytest
 
-from quadfmu.fmi.loader import CONTAINER_RUNTIME, REAL_BINARY, REAL_BINARY3
-
 lief = pytest.importorskip("lief", reason="lief (pip install -e .[test]) reads the ELF files")
 
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "interop.md"
@@ -46,8 +44,9 @@ def role(name: str) -> str:
     if binary is None:
         return name  # a file the table has no pattern for: its own row
     folder, file = binary.groups()
-    known = (REAL_BINARY, REAL_BINARY3, CONTAINER_RUNTIME, "container_fmu.so")
-    return f"binaries/{folder}/{file if file in known else '<model>.so'}"
+    # the loader is <modelIdentifier>.so; a library beside it (lib*.so: PythonFMU's, pythonfmu3's,
+    # FMPy's container runtime) and the containers' own loader keep their names
+    return f"binaries/{folder}/{file if file.startswith(('lib', 'container_fmu.')) else '<model>.so'}"
 
 
 def needs(data: bytes) -> tuple[dict[str, str], set[str]]:
