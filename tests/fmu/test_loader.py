@@ -93,7 +93,9 @@ def test_the_loader_is_reproducible_and_exports_only_the_fmi_functions(tmp_path)
     lib.write_bytes(again.binary)
     dynamic = subprocess.run([readelf, "-d", "-W", str(lib)], capture_output=True, text=True,
                              check=True).stdout
-    assert re.findall(r"\(NEEDED\)\s+Shared library: \[(.+?)\]", dynamic) == ["libc.so.6"]
+    # glibc 2.17 (the target) keeps dlopen in libdl and the thread keys in libpthread
+    needs = re.findall(r"\(NEEDED\)\s+Shared library: \[(.+?)\]", dynamic)
+    assert sorted(needs) == ["libc.so.6", "libdl.so.2", "libpthread.so.0"]
     symbols = subprocess.run([readelf, "--dyn-syms", "-W", str(lib)], capture_output=True, text=True,
                              check=True).stdout
     defined = {line.split()[7] for line in symbols.splitlines()
@@ -112,15 +114,12 @@ def build_in_subprocess(tmp_path: Path, env: dict[str, str]) -> subprocess.Compl
                           cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
 
 
-@pytest.mark.parametrize("how", ["CC names a compiler that does not exist", "no compiler on PATH"])
-def test_a_build_without_a_compiler_succeeds_with_one_note(built, tmp_path, how):
+def test_a_build_without_a_compiler_succeeds_with_one_note(built, tmp_path):
+    """$CC names a compiler that does not exist: linux64 keeps PythonFMU's binary, with one line
+    (no ziglang at all: test_loader_win64.py; an empty PATH no longer matters: zig's cc comes with
+    the interpreter, test_binaries.py)."""
     env = {k: v for k, v in os.environ.items() if k != "CC"}
-    if how.startswith("CC"):
-        env["CC"] = "/nonexistent/bin/cc"
-    else:
-        empty = tmp_path / "bin"
-        empty.mkdir()
-        env["PATH"] = str(empty)
+    env["CC"] = "/nonexistent/bin/cc"
     proc = build_in_subprocess(tmp_path, env)
     assert proc.returncode == 0, proc.stderr
     lines = proc.stdout.splitlines()

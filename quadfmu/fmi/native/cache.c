@@ -17,12 +17,12 @@
  *     full), the bundle goes into a private mkdtemp folder (0700) in $TMPDIR, /tmp, /var/tmp or
  *     /dev/shm (the first trusted one not mounted noexec), removed at exit, and the note says
  *     why the cache was not used, with the operating system's reason and the paths.
- * The Windows FMUs carry no bundled interpreter (pystart.c starts an installed Python there),
- * so this unit compiles to nothing on Windows.
+ * The Windows and macOS FMUs carry no bundled interpreter (pystart.c starts an installed
+ * Python there), so this unit compiles to nothing on Windows and macOS.
  *
  * SPDX-License-Identifier: MIT
  */
-#ifndef _WIN32
+#if !defined(_WIN32) && !defined(__APPLE__)
 #define _GNU_SOURCE
 #include "cache.h"
 #include "qfmu_platform.h"
@@ -590,5 +590,5 @@ int qfmu_bundle_folder(const char* source, const char* version, const char* dige
 }
 
 #else
-typedef int qfmu_no_cache_on_windows; /* no bundled interpreter there (see the top) */
+typedef int qfmu_no_cache_here; /* Windows, macOS: no bundled interpreter there (see the top) */
 #endif
