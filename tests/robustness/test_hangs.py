@@ -146,7 +146,11 @@ def test_a_plant_that_logs_a_lot_is_counted_kept_in_part_and_written_whole_if_as
                    "--output", "r.csv", "--log-file", "fmu.log", "--quiet"], tmp_path, timeout=120)
     assert_clean(run, 0)
     lines = [x for x in (tmp_path / "fmu.log").read_text().splitlines() if x.startswith("[plant]")]
-    assert len(lines) == 200 and all(len(x) > 100000 for x in lines)  # one per step, whole
+    # one per step, whole as the host received it: longer than what the run keeps in memory
+    # (FMPy's logger proxy formats a message into 2,048 bytes before any Python logger sees it)
+    from quadfmu.fmi.instance import MessageLog
+
+    assert len(lines) == 200 and all(len(x) > MessageLog.TEXT + len("[plant] OK: ") for x in lines)
 
 
 def test_the_messages_a_run_keeps_in_memory_are_bounded(built, bad_plants):
@@ -159,4 +163,7 @@ def test_the_messages_a_run_keeps_in_memory_are_bounded(built, bad_plants):
     kept = list(log)
     assert len(kept) == len(log) <= 300 and log.dropped == log.count - len(kept)
     assert sum(len(m.text) for m in kept) < 1_000_000  # 500 x 100 kB logged: 50 MB
-    assert kept[-1].component == "plant" and "cut: 100000 characters" in kept[-1].text
+    # cut to MessageLog.TEXT, saying how long it was (at most the 2,047 characters FMPy's logger
+    # proxy passes on of the 100 kB the plant logged)
+    assert kept[-1].component == "plant" and "... (cut: " in kept[-1].text
+    assert len(kept[-1].text) < 2100
