@@ -604,7 +604,8 @@ def _takeaways(rows: dict[str, Any], lag_rho: float, lag_u0: float, quick: bool)
                     + (f"{min(smooth):g}" if smooth else "(none of the swept values)")
                     + ". " + (f"The 2 mrad target holds up to ε = {max(on_target):g}: "
                               if on_target else "No swept ε keeps the 2 mrad target: ")
-                    + ("there is no ε that is both smooth and on target."
+                    + ("no single ε shared by the three axes is both smooth and on target (per-axis "
+                       "layers and the observer law below are)."
                        if not (smooth and on_target and min(smooth) <= max(on_target))
                        else f"ε between {min(smooth):g} and {max(on_target):g} is both."))
     smooth_rows = [v for e, v in eps if v.get("smooth")]
