@@ -18,7 +18,9 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+import tomllib
 
+from quadfmu.cli import SSP_SYSTEMS
 from quadfmu.studies.campaign import samplers
 from quadfmu.studies.campaign.command import run_campaign
 from quadfmu.studies.campaign.spec import CampaignSpecError, load, parse
@@ -119,10 +121,9 @@ def test_shipped_campaigns_are_valid(built):
     shipped = sorted((Path(__file__).resolve().parents[2] / "campaigns").glob("*.toml"))
     assert len(shipped) >= 3
     for path in shipped:
-        text = path.read_text()
-        system = ("flight" if "quadrotor_flight" in text else "stand") + \
-            ("_sensed" if "_sensed.ssp" in text else "")
-        spec = load(path, system=built.systems[system][0])
+        # each against the built copy of the system its own [campaign] system names
+        stem = Path(tomllib.loads(path.read_text())["campaign"]["system"]).stem
+        spec = load(path, system=built.systems[SSP_SYSTEMS[stem]][0])
         assert samplers.total_runs(spec) == len(samplers.design(spec))
 
 
