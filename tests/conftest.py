@@ -164,6 +164,8 @@ def built(tmp_path_factory):
 @pytest.fixture(scope="session")
 def built3(built, tmp_path_factory):
     """``built`` with the FMI 3.0 FMUs and systems too (``build_fmus.py --fmi3``), in its folders."""
+    from dataclasses import fields
+
     from quadfmu.fmi.build import add_fmi3
 
     def make(_folder):
@@ -172,10 +174,12 @@ def built3(built, tmp_path_factory):
         return built
 
     made = once(tmp_path_factory, "built3", make)
-    if made is not built:  # made by another worker, in the same folders: this worker's built learns them
-        for mine, theirs in ((built.fmus3, made.fmus3), (built.systems3, made.systems3),
-                             (built.containers3, made.containers3)):
-            mine.update(theirs)
+    if made is not built:  # made by another worker, in the same folders: this worker's built learns
+        # them, every table add_fmi3 fills (all of BuildResult's, so a new one is never left out)
+        for f in fields(built):
+            mine = getattr(built, f.name)
+            if isinstance(mine, dict):
+                mine.update(getattr(made, f.name))
     return built
 
 

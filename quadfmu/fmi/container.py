@@ -247,7 +247,8 @@ def build_container(fmus: dict[str, Path], target: Path, stop_time: float | None
     finally:
         shutil.rmtree(work, ignore_errors=True)
         raw.unlink(missing_ok=True)
-    # only the platforms every inner FMU has: PythonFMU builds linux64 and win64, no darwin64
+    # only the platforms the container's own loaders (below) are built for: the inner FMUs have
+    # macOS too (darwin64 / x86_64-darwin, aarch64-darwin), but no container loader stands there
     inner = {"x86_64-linux", "x86_64-windows"} if fmi3 else {"linux64", "win64"}
     entries = {n: b for n, b in entries.items()
                if not (n.startswith("binaries/") and n.split("/")[1] not in inner)}

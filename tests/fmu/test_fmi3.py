@@ -444,7 +444,8 @@ def test_the_fmi3_containers_hold_the_fmi3_fmus_and_are_valid_fmi3(built3):
         assert schema.validate(md), (name, schema.error_log)
         assert md.get("fmiVersion") == "3.0" and md.find("ModelVariables")[0].get("name") == "time"
         platforms = {n.split("/")[1] for n in files if n.startswith("binaries/")}
-        assert platforms == {"x86_64-linux", "x86_64-windows"}  # those every inner FMU has
+        # those of the container's own loaders (the inner FMUs have macOS too: unpacked below)
+        assert platforms == {"x86_64-linux", "x86_64-windows"}
         config = json.loads(files["resources/container.json"])
         assert {c["fmiMajorVersion"] for c in config["components"]} == {"3"}
         for c in config["components"]:  # the FMI 3.0 FMUs whole, unpacked in resources/
