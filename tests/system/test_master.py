@@ -114,7 +114,7 @@ def test_a_bad_parameter_value_is_refused_before_instantiation_naming_component_
         simulate_system(built.ssp, stop_time=0.01, parameters={"controller.robust_mode": "7"},
                         logger=messages.append)
     text = str(info.value)
-    assert "controller" in text and "robust_mode must be 0, 1 or 2, got 7" in text
+    assert "controller" in text and "robust_mode must be 0, 1, 2 or 3, got 7" in text
     assert "--param controller.robust_mode" in text  # where the value came from
     assert messages == []  # checked on the host: no FMU was instantiated
 
