@@ -18,6 +18,12 @@ https://github.com/NTNU-IHB/PythonFMU, v0.7.0) does this in the host's interpret
 :func:`check_loadable` checks 2 and 3 (and that the script compiles and defines or imports a
 class) on the unpacked FMU, so such an FMU is refused with a message instead. It recognises a
 PythonFMU binary by the ``/slavemodule.txt`` it reads; other FMUs pass untouched.
+
+This project's FMUs ship no PythonFMU binary: the native loader (``native/pyslave.c``) serves
+every call and imports the module that ``slavemodule.txt`` names itself (the line stripped).
+It would not crash without it, but ``fmi2Instantiate`` would fail in the run with a Python
+``ModuleNotFoundError``; the same check refuses such an FMU before the run, naming the file.
+The loader is recognised by the ``'slavemodule.txt'`` of the Python it runs (:data:`LOADER_MARK`).
 """
 
 from __future__ import annotations
@@ -30,6 +36,10 @@ from quadfmu.fmi.loader import REAL_BINARY
 from quadfmu.fmi.ssp import SspError
 
 MARK = b"/slavemodule.txt"
+"""In PythonFMU's binary: the path it opens (its module name is the first line unstripped)."""
+LOADER_MARK = b"'slavemodule.txt'"
+"""In the native loader's binary: the file its finder opens (``native/pyslave.c``, ``FINDER``),
+which strips the line it reads."""
 
 
 def binary_path(unzipdir: Path, model_identifier: str) -> Path:
@@ -38,36 +48,46 @@ def binary_path(unzipdir: Path, model_identifier: str) -> Path:
     return Path(unzipdir) / "binaries" / platform / f"{model_identifier}{sharedLibraryExtension}"
 
 
-def is_pythonfmu(binary: Path) -> bool:
+def slavemodule_reader(binary: Path) -> str | None:
+    """``"pythonfmu"`` or ``"loader"`` for a binary that imports the module ``slavemodule.txt``
+    names (PythonFMU's, the native loader's), else None (also for an unreadable file)."""
     try:
-        return MARK in binary.read_bytes()
+        data = binary.read_bytes()
     except OSError:
-        return False
+        return None
+    if MARK in data:
+        return "pythonfmu"
+    return "loader" if LOADER_MARK in data else None
 
 
 def check_loadable(unzipdir: Path, model_identifier: str, label: str) -> None:
-    """Refuse an unpacked FMU whose binary is missing, or whose PythonFMU binary would crash
-    in ``fmi2Instantiate`` (see the module docstring). ``label`` names the FMU in messages."""
+    """Refuse an unpacked FMU whose binary is missing, or whose PythonFMU binary or native
+    loader would crash or fail in ``fmi2Instantiate`` (see the module docstring).
+    ``label`` names the FMU in messages."""
     from fmpy import platform
 
     binary = binary_path(unzipdir, model_identifier)
     if not binary.is_file():
         raise SspError(f"{label} has no binary for this platform "
                        f"(binaries/{platform}/{binary.name} is missing)")
-    # this project's FMUs put a native loader at <modelIdentifier>.so and PythonFMU's own
-    # binary beside it (quadfmu.fmi.loader): check the binary that reads slavemodule.txt
+    # this project's FMUs put the native loader at <modelIdentifier>.so, which reads
+    # slavemodule.txt itself; an older build put PythonFMU's own binary beside it
     wrapped = binary.with_name(REAL_BINARY)
-    if not is_pythonfmu(binary) and not (wrapped.is_file() and is_pythonfmu(wrapped)):
+    reader = slavemodule_reader(binary) or (slavemodule_reader(wrapped) if wrapped.is_file() else None)
+    if reader is None:
         return
+    who = "PythonFMU binary" if reader == "pythonfmu" else "native loader"
     resources = Path(unzipdir) / "resources"
     pointer = resources / "slavemodule.txt"
     hint = ("a PythonFMU FMU needs resources/slavemodule.txt naming its module and "
             "resources/<module>.py; rebuild it with pythonfmu build")
     if not pointer.is_file():
-        raise SspError(f"{label} lacks resources/slavemodule.txt, which its PythonFMU binary "
-                       f"reads ({hint})")
+        raise SspError(f"{label} lacks resources/slavemodule.txt, which its "
+                       f"{who} reads ({hint})")
     try:
         module = pointer.read_bytes().decode("utf-8").split("\n", 1)[0]
+        if reader == "loader":
+            module = module.strip()
     except UnicodeDecodeError:
         raise SspError(f"{label}: resources/slavemodule.txt is not UTF-8 text ({hint})") from None
     if not module.isidentifier():
@@ -75,9 +95,10 @@ def check_loadable(unzipdir: Path, model_identifier: str, label: str) -> None:
                        f"not a Python module name ({hint})")
     script = resources / f"{module}.py"
     if not script.is_file():
+        fate = "would crash in" if reader == "pythonfmu" else "would fail"
         raise SspError(f"{label} lacks resources/{module}.py, the slave script that "
-                       f"resources/slavemodule.txt names; its PythonFMU binary would crash in "
-                       f"fmi2Instantiate without it ({hint})")
+                       f"resources/slavemodule.txt names; its {who} {fate} fmi2Instantiate "
+                       f"without it ({hint})")
     try:
         tree = ast.parse(script.read_bytes(), filename=f"resources/{module}.py")
     except (SyntaxError, ValueError) as err:
