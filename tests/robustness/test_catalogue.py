@@ -179,12 +179,30 @@ def test_a_non_numeric_value_is_reported_against_its_ssv(built, tmp_path, earlie
     assert intact(earlier)
 
 
+def _data_offset(data: bytes, header_offset: int) -> int:
+    """Where a zip member's data begins: after its local header, whose own name and extra
+    lengths may differ from the central directory's."""
+    n_name, n_extra = struct.unpack_from("<HH", data, header_offset + 26)
+    return header_offset + 30 + n_name + n_extra
+
+
 def test_a_damaged_zip_gives_a_named_error(built, tmp_path, earlier):
     data = bytearray(built.ssp.read_bytes())
     with zipfile.ZipFile(built.ssp) as zf:
         info = zf.getinfo("resources/Wind.fmu")
-    start = info.header_offset + 30 + len(info.filename) + len(info.extra) + 1000
-    data[start:start + 64] = bytes(64)  # inside the member's compressed data
+        start = _data_offset(data, info.header_offset)
+        if info.compress_type == zipfile.ZIP_STORED:
+            # the SSP stores its FMUs and the master reads them in place, unpacking only what it
+            # needs (quadfmu.fmi.archive.open_nested): damage what it cannot do without, the
+            # FMU's modelDescription.xml (its first bytes at offset 1000 are another platform's
+            # binary, never read on this one)
+            with zipfile.ZipFile(zf.open(info)) as fmu:
+                inner = fmu.getinfo("modelDescription.xml")
+            start = _data_offset(data, start + inner.header_offset)
+            size = min(64, inner.compress_size)
+        else:
+            start, size = start + 1000, 64
+    data[start:start + size] = bytes(size)  # inside the member's compressed data
     bad = tmp_path / "damaged.ssp"
     bad.write_bytes(bytes(data))
     run = simulate(built, tmp_path, ssp=bad)
