@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from quadfmu.fmi.build import shipped_files
+from quadfmu.fmi.build import _stage_package, entry_module, entry_script, shipped_files
 from quadfmu.fmi.packaging import ALL_FMUS, COMPONENT_DIR
 from quadfmu.fmi.standalone import CONFIG, RUNTIME
 
@@ -32,23 +32,24 @@ def test_the_shipped_models_are_python_3_8():
 @pytest.mark.parametrize("xy", ["3.8", "3.9", "3.10", "3.12", "3.13"])
 def test_the_shipped_models_import_under_each_interpreter_present(xy, tmp_path):
     """Parsing is not enough (``tuple[float]`` at module level parses on 3.8 and fails at
-    import): every component is imported, with PythonFMU's package, in an isolated
-    interpreter of each version."""
+    import): every component is imported as its FMU imports it, by its entry module, from the
+    build's package (``quadfmu_<build>``, whose modules import each other relatively) beside
+    PythonFMU's package, in an isolated interpreter of each version."""
     import pythonfmu
 
     exes = sorted(PYENV.glob(f"{xy}.*/bin/python{xy}"))
     if not exes:
         pytest.skip(f"no pyenv Python {xy}")
-    stage = tmp_path / "stage"
-    for rel in shipped_files():
-        (stage / rel).parent.mkdir(parents=True, exist_ok=True)
-        (stage / rel).write_bytes((ROOT / rel).read_bytes())
-    for script in COMPONENT_DIR.glob("*.py"):
-        (stage / script.name).write_bytes(script.read_bytes())
+    stage = tmp_path / "stage"  # an FMU's resources/, as the build stages it
+    stage.mkdir()
+    _stage_package(stage, "2.0")
+    entries = [entry_module(model) for model in ALL_FMUS.values()]
+    for model, entry in zip(ALL_FMUS.values(), entries):
+        (stage / f"{entry}.py").write_text(entry_script(model))
     shutil.copytree(Path(pythonfmu.__file__).parent, stage / "pythonfmu",
                     ignore=shutil.ignore_patterns("__pycache__", "resources"))
     code = "import sys\nsys.path.insert(0, sys.argv[1])\nfor m in sys.argv[2:]:\n    __import__(m)\n"
-    proc = subprocess.run([str(exes[-1]), "-I", "-B", "-c", code, str(stage), *ALL_FMUS.values()],
+    proc = subprocess.run([str(exes[-1]), "-I", "-B", "-c", code, str(stage), *entries],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
 
