@@ -1,6 +1,7 @@
 """Drive one FMU with random FMI 2.0 calls and arguments, then a valid run (issue 17).
 
-``python fmi_fuzz_driver.py FMU SEED CALLS`` prints one JSON line: the calls made, how many
+``python fmi_fuzz_driver.py FMU SEED CALLS`` (at least 31 calls) calls every exported function at
+least once, whatever the seed, and prints one JSON line: the calls made, how many
 were refused, the refused calls that changed a value (must be none), and the outputs of a
 valid run afterwards on a fresh instance in the same process (the host must survive to print
 it), with the same run made first, before any random call (they must agree bit for bit). A
@@ -21,7 +22,16 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 OK = 0
+REST = ("fmi2GetInteger", "fmi2GetBoolean", "fmi2GetString", "fmi2SetString", "fmi2SetDebugLogging",
+        "fmi2GetDirectionalDerivative", "fmi2SetRealInputDerivatives", "fmi2GetRealOutputDerivatives",
+        "fmi2CancelStep", "fmi2GetStatus", "fmi2GetRealStatus", "fmi2GetIntegerStatus",
+        "fmi2GetBooleanStatus", "fmi2GetStringStatus", "fmi2GetVersion", "fmi2GetTypesPlatform")
+"""The exported functions beside the 15 kinds of call the main loop makes (``rest``)."""
 WEIRD = [float("nan"), float("inf"), -float("inf"), -1.0, 0.0, 1e-300, 1e300, -1e-3, 1e6]
+
+
+def unchanged(before: tuple[float, ...], after: tuple[float, ...]) -> bool:
+    return all(a == b or (math.isnan(a) and math.isnan(b)) for a, b in zip(before, after))
 
 
 def valid_run(slave: FMU2Slave, reals: list[int], steps: int = 50, h: float = 1e-3) -> list[float]:
@@ -67,43 +77,37 @@ def main(fmu: str, seed: int, calls: int) -> dict:
     def maybe(array: object) -> object:
         return array if rng.random() < 0.85 else None
 
-    def rest(c: object) -> tuple[int, str]:
-        """One of the other exported functions, with random (sometimes NULL) arguments."""
-        name = rng.choice(["fmi2GetInteger", "fmi2GetBoolean", "fmi2GetString", "fmi2SetString",
-                           "fmi2SetDebugLogging", "fmi2GetDirectionalDerivative",
-                           "fmi2SetRealInputDerivatives", "fmi2GetRealOutputDerivatives", "fmi2CancelStep",
-                           "fmi2GetStatus", "fmi2GetRealStatus", "fmi2GetIntegerStatus",
-                           "fmi2GetBooleanStatus",
-                           "fmi2GetStringStatus", "fmi2GetVersion", "fmi2GetTypesPlatform"])
+    def rest(c: object, name: str) -> int:
+        """``name``, one of the other exported functions, with random (sometimes NULL) arguments."""
         fn = getattr(dll, name)
         pool = {"fmi2GetInteger": ints, "fmi2GetBoolean": bools}.get(name, reals)
         v = vrs(pool)
         n = len(v)
         vr = maybe((ctypes.c_uint * max(n, 1))(*v))
         if name in ("fmi2GetInteger", "fmi2GetBoolean"):
-            return fn(c, vr, n, maybe((ctypes.c_int * max(n, 1))())), name
+            return fn(c, vr, n, maybe((ctypes.c_int * max(n, 1))()))
         if name == "fmi2GetString":
-            return fn(c, vr, n, maybe((ctypes.c_char_p * max(n, 1))())), name
+            return fn(c, vr, n, maybe((ctypes.c_char_p * max(n, 1))()))
         if name == "fmi2SetString":
-            return fn(c, vr, n, maybe((ctypes.c_char_p * max(n, 1))(*([b"x"] * n)))), name
+            return fn(c, vr, n, maybe((ctypes.c_char_p * max(n, 1))(*([b"x"] * n))))
         if name == "fmi2SetDebugLogging":
             cats = [rng.choice([b"logAll", b"logStatusError", b"nonsense"]) for _ in range(rng.randrange(3))]
             names = maybe((ctypes.c_char_p * max(len(cats), 1))(*cats))
-            return fn(c, rng.randrange(2), len(cats), names), name
+            return fn(c, rng.randrange(2), len(cats), names)
         real = (ctypes.c_double * max(n, 1))()
         if name == "fmi2GetDirectionalDerivative":
-            return fn(c, vr, n, vr, n, maybe(real), maybe(real)), name
+            return fn(c, vr, n, vr, n, maybe(real), maybe(real))
         if name in ("fmi2SetRealInputDerivatives", "fmi2GetRealOutputDerivatives"):
-            return fn(c, vr, n, maybe((ctypes.c_int * max(n, 1))(*([1] * n))), maybe(real)), name
+            return fn(c, vr, n, maybe((ctypes.c_int * max(n, 1))(*([1] * n))), maybe(real))
         if name == "fmi2CancelStep":
-            return fn(c), name
+            return fn(c)
         if name in ("fmi2GetVersion", "fmi2GetTypesPlatform"):
             fn.restype = ctypes.c_char_p
-            return (0 if fn() else 3), name
+            return (0 if fn() else 3)
         out = {"fmi2GetStatus": ctypes.c_int(), "fmi2GetRealStatus": ctypes.c_double(),
                "fmi2GetIntegerStatus": ctypes.c_int(), "fmi2GetBooleanStatus": ctypes.c_int(),
                "fmi2GetStringStatus": ctypes.c_char_p()}[name]
-        return fn(c, rng.randrange(5), ctypes.byref(out) if rng.random() < 0.85 else None), name
+        return fn(c, rng.randrange(5), ctypes.byref(out) if rng.random() < 0.85 else None)
 
     def snapshot() -> tuple[float, ...] | None:
         if comp is None:
@@ -129,9 +133,16 @@ def main(fmu: str, seed: int, calls: int) -> dict:
             return None
         return ctypes.c_void_p(rng.randrange(1, 1 << 40))
 
+    # every function at least once, whatever the seed: each kind of call and each of REST in a
+    # seeded order first, then random ones (at random, a 400-call run missed one in ~30 seeds)
+    tour: list[tuple[int, str | None]] = [(k, None) for k in range(15)] + [(15, name) for name in REST]
+    rng.shuffle(tour)
+    if calls < len(tour):
+        raise SystemExit(f"give at least {len(tour)} calls, one of each function")
     for i in range(calls):
         c = target()
-        kind = rng.randrange(20)  # 15..19: a free (sometimes), or one of the other functions
+        # 15..19: a free (sometimes), or one of the other functions
+        kind, name = tour[i] if i < len(tour) else (rng.randrange(20), None)
         before = snapshot()
         mutating = True  # whether an accepted call may change values
         if kind == 0:
@@ -199,6 +210,7 @@ def main(fmu: str, seed: int, calls: int) -> dict:
             if status == OK and size.value:
                 buf = (ctypes.c_char * size.value)()
                 status = dll.fmi2SerializeFMUstate(c, pick, buf, rng.choice([size.value, size.value, 1]))
+                called.add("fmi2SerializeFMUstate")
                 if status == OK and rng.random() < 0.5:
                     data = bytearray(buf.raw)
                     for _ in range(rng.randrange(0, 4)):
@@ -206,6 +218,7 @@ def main(fmu: str, seed: int, calls: int) -> dict:
                     out = ctypes.c_void_p()
                     status = dll.fmi2DeSerializeFMUstate(c, (ctypes.c_char * len(data)).from_buffer(data),
                                                          len(data), ctypes.byref(out))
+                    called.add("fmi2DeSerializeFMUstate")
                     if status == OK and out.value:
                         states.append(out)
             mutating = False
@@ -218,7 +231,8 @@ def main(fmu: str, seed: int, calls: int) -> dict:
                 states.append(out)
             mutating = False
         else:
-            if rng.random() < 0.06 and comp is not None:  # free it (twice, sometimes), then a new one
+            if name is None and rng.random() < 0.06 and comp is not None:  # free it (twice, sometimes),
+                # then a new one
                 dll.fmi2FreeInstance(comp)
                 if rng.random() < 0.5:
                     dll.fmi2FreeInstance(comp)
@@ -228,20 +242,29 @@ def main(fmu: str, seed: int, calls: int) -> dict:
                 comp = slave.component
                 t[0] = 0.0
                 continue
-            status, name = rest(c)
+            name = name or rng.choice(REST)
+            status = rest(c, name)
             called.add(name)
             mutating = False
         if kind in kind_names:
             called.add(kind_names[kind])
-            if kind == 13:
-                called.update({"fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate"})
         if status != OK:
             refused += 1
         after = snapshot()
         if before is not None and after is not None and (status != OK or not mutating):
-            same = all(a == b or (math.isnan(a) and math.isnan(b)) for a, b in zip(before, after))
-            if not same:
+            if not unchanged(before, after):
                 changed.append(f"call {i}: kind {kind} answered {status} and changed a value")
+    if "fmi2SerializeFMUstate" not in called and comp is not None:  # reached only with a state and
+        before = snapshot()  # its size: make them
+        s, size = ctypes.c_void_p(), ctypes.c_size_t()
+        if dll.fmi2GetFMUstate(comp, ctypes.byref(s)) == OK and s.value:
+            if dll.fmi2SerializedFMUstateSize(comp, s, ctypes.byref(size)) == OK:
+                dll.fmi2SerializeFMUstate(comp, s, (ctypes.c_char * size.value)(), size.value)
+                called.add("fmi2SerializeFMUstate")
+            dll.fmi2FreeFMUstate(comp, ctypes.byref(s))
+        after = snapshot()
+        if before is not None and after is not None and not unchanged(before, after):
+            changed.append("the state made to serialize it changed a value")
     if comp is not None:
         dll.fmi2FreeInstance(comp)
     fresh = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
