@@ -391,7 +391,7 @@ def test_a_serialized_state_of_another_fmu_is_refused_whole(fmu):
     ("plant.m=0", "plant parameter m must be > 0, got 0.0"),
     ("plant.Ix=0", "plant parameter Ix must be > 0, got 0.0"),
     ("controller.epsilon=0", "controller parameter epsilon must be > 0, got 0.0"),
-    ("controller.robust_mode=7", "controller parameter robust_mode must be 0, 1 or 2, got 7"),
+    ("controller.robust_mode=7", "controller parameter robust_mode must be 0, 1, 2 or 3, got 7"),
     ("plant.Iz=1e-10", "plant parameters Iz=1e-10 and Kmz=0.35 make the rotational drag too stiff"),
 ])
 def test_an_out_of_domain_parameter_is_named_without_noise(built, tmp_path, earlier, param, named):
