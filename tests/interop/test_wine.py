@@ -205,11 +205,11 @@ def test_a_registered_python_starts_with_its_home_and_a_failed_pythonfmu_dll_is_
     calls = [line for line in out.splitlines() if line.startswith("fake python")]
     assert calls == [r"fake python 3.12.1 (fake): Py_InitializeEx(0), PYTHONHOME C:\Python312, in the UCRT "
                      r"C:\Python312", "fake python: PyEval_SaveThread"], out
+    # the loader serves every call itself (no PythonFMU DLL to load): the stand-in is no full
+    # CPython, and the one line names what it lacks
     line = error_line(out)
-    assert r"cannot load PythonFMU's binary (Python 3.12.1 started from C:\Python312\python312.dll" in line
-    assert "pythonfmu-export.dll" in line and "Windows error 126" in line and "python3.dll" in line
-    assert "MSVCP140.dll" in line  # what else the DLL needs, and where it comes from
-    assert proc.returncode == NOT_FOUND
+    assert "the Python library in use lacks PyGILState_Ensure (not a CPython 3.8 or later?)" in line, line
+    assert "pythonfmu-export.dll" not in line
     # a PYTHONHOME set by the user is the one used, and checked: no standard library there
     proc = host(wine, tools, unzipped, env={"PYTHONHOME": r"C:\elsewhere"})
     assert "Py_InitializeEx" not in proc.stdout
@@ -229,11 +229,9 @@ def test_the_processs_own_python_is_used_first_and_an_unusable_one_stops_the_sea
     proc = host(wine, tools, unzipped, preload=r"C:\host312\python312.dll")
     assert "Py_InitializeEx" not in proc.stdout and "3.9.18" not in proc.stdout
     line = error_line(proc.stdout)
-    assert r"(Python already running in this process (C:\host312\python312.dll))" in line, line
-    assert "Windows error 126" in line  # python3.dll not found
-    # (With a stand-in python3.dll beside it, Wine binds PythonFMU's imports to it and replaces
-    # the missing Py* functions by stubs that abort when called, where Windows would refuse the
-    # DLL with error 127: that case cannot be checked under Wine.)
+    # the running one is used as it is (no python3.dll needed: the loader looks its functions up
+    # in the DLL it found); the stand-in then lacks what the loader calls, and the line says so
+    assert "the Python library in use lacks PyGILState_Ensure" in line, line
     # a Python in the process that cannot be used stops the search: no second one beside it
     proc = host(wine, tools, unzipped, preload=windows_path(tools / "fake3.7.17.dll"))
     line = error_line(proc.stdout)
@@ -350,7 +348,8 @@ def test_an_fmi3_container_answers_null_with_its_inner_fmus_message_without_pyth
 
 def test_the_fmi3_loader_starts_a_registered_python_and_names_pythonfmu3s_dll(wine, tools, unzipped3):
     """The same search as FMI 2.0's (pystart.c): a registered Python is started with its home;
-    the stand-in has no python3.dll, so pythonfmu3's DLL cannot load, and the message says which."""
+    the stand-in is no full CPython (the loader, which serves every call, finds no
+    PyGILState_Ensure in it), and the message says which."""
     wine.forget_pythons()
     install_fake(wine, tools, "3.12.1", "Python312", "python312.dll")
     wine.register("HKCU", "3.12", r"C:\Python312")
@@ -360,6 +359,6 @@ def test_the_fmi3_loader_starts_a_registered_python_and_names_pythonfmu3s_dll(wi
     assert len(started) == 1, out
     lines = [line for line in out.splitlines() if line.startswith("[fmi3Error][logStatusError]")]
     assert len(lines) == 1, out
-    assert "cannot load pythonfmu3's binary" in lines[0] and REAL_BINARY3_WIN64 in lines[0], lines[0]
-    assert "Windows error 126" in lines[0]
+    # the loader serves every call (no pythonfmu3 DLL): the stand-in lacks what it calls
+    assert "the Python library in use lacks PyGILState_Ensure" in lines[0], lines[0]
     assert proc.returncode == NOT_FOUND
