@@ -81,6 +81,18 @@ typedef struct {
 
 static int state = 0; /* 0: not tried, 1: ready, -1: failed (message in failure) */
 static char failure[4096];
+static void load(void);
+
+/* Start the front end's Python once (whoever calls first): 1 when it is ready, 0 when it
+ * failed (the reason in failure, written once before state is set, never again). */
+static int loaded(void)
+{
+    qfmu_lock();
+    if (state == 0) load();
+    int ok = state == 1;
+    qfmu_unlock();
+    return ok;
+}
 
 /* The host's logger; its message is a printf format: every '%' doubled. */
 static void log_to_host(const fmi2CallbackFunctions* f, fmi2String instance, fmi2Status s, const char* category,
@@ -177,10 +189,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
                                      fmi2String fmuResourceLocation, const fmi2CallbackFunctions* functions,
                                      fmi2Boolean visible, fmi2Boolean loggingOn)
 {
-    qfmu_lock();
-    if (state == 0) load();
-    int ok = state == 1;
-    qfmu_unlock();
+    int ok = loaded();
     if (!ok) {
         log_to_host(functions, instanceName, fmi2Error, "logStatusError", failure);
         return NULL;
@@ -269,10 +278,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
                                      fmi2String fmuResourceLocation, const fmi2CallbackFunctions* functions,
                                      fmi2Boolean visible, fmi2Boolean loggingOn)
 {
-    qfmu_lock();
-    if (state == 0) load();
-    int ok = state == 1;
-    qfmu_unlock();
+    int ok = loaded();
     if (!ok) {
         log_to_host(functions, instanceName, fmi2Error, "logStatusError", failure);
         return NULL;
@@ -548,11 +554,8 @@ EXPORT fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, f
  * message fmi2Instantiate would log. */
 EXPORT int qfmuProbe(char* err, size_t n)
 {
-    qfmu_lock();
-    if (state == 0) load();
-    int ok = state == 1;
+    int ok = loaded();
     if (!ok && err && n) snprintf(err, n, "%s", failure);
-    qfmu_unlock();
     return ok;
 }
 

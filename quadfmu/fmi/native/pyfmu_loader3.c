@@ -47,6 +47,18 @@
 
 static int state = 0; /* 0: not tried, 1: ready, -1: failed (message in failure) */
 static char failure[4096];
+static void load(void);
+
+/* Start the front end's Python once (whoever calls first): 1 when it is ready, 0 when it
+ * failed (the reason in failure, written once before state is set, never again). */
+static int loaded(void)
+{
+    qfmu_lock();
+    if (state == 0) load();
+    int ok = state == 1;
+    qfmu_unlock();
+    return ok;
+}
 
 /* FMI 3.0's logger takes the message as text, not as a format. */
 static void log_to_host(fmi3LogMessageCallback logger, fmi3InstanceEnvironment env, fmi3String instance,
@@ -197,10 +209,7 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation(
     fmi3InstanceEnvironment instanceEnvironment, fmi3LogMessageCallback logMessage,
     fmi3IntermediateUpdateCallback intermediateUpdate)
 {
-    qfmu_lock();
-    if (state == 0) load();
-    int ok = state == 1;
-    qfmu_unlock();
+    int ok = loaded();
     if (!ok) {
         log_to_host(logMessage, instanceEnvironment, instanceName, fmi3Error, "logStatusError", failure);
         return NULL;
@@ -307,10 +316,7 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation(
 {
     (void)earlyReturnAllowed; (void)requiredIntermediateVariables; (void)nRequiredIntermediateVariables;
     (void)intermediateUpdate;
-    qfmu_lock();
-    if (state == 0) load();
-    int ok = state == 1;
-    qfmu_unlock();
+    int ok = loaded();
     if (!ok) {
         log_to_host(logMessage, instanceEnvironment, instanceName, fmi3Error, "logStatusError", failure);
         return NULL;
@@ -660,11 +666,8 @@ QFMU_NOT_OFFERED(QFMU_REFUSE)
  * message fmi3InstantiateCoSimulation would log. */
 EXPORT int qfmuProbe(char* err, size_t n)
 {
-    qfmu_lock();
-    if (state == 0) load();
-    int ok = state == 1;
+    int ok = loaded();
     if (!ok && err && n) snprintf(err, n, "%s", failure);
-    qfmu_unlock();
     return ok;
 }
 
