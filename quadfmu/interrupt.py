@@ -260,18 +260,25 @@ def watched(where: Callable[[Any], Spot | None], step_timeout: float | None = No
         finally:
             del frame
 
+    wake = _wakeup[0] if main else -1
+    # The end of the block wakes a watchdog asleep in select() at once, as done.set() wakes one
+    # asleep in done.wait(): a short run does not wait out the rest of a POLL for it.
+    ended_r, ended_w = os.pipe() if wake >= 0 else (-1, -1)
+
     def watch() -> None:
+        nonlocal wake
         started = time.monotonic()
         last_key, since = None, started
         ending_at: float | None = None
         ending: tuple[BaseException, int] | None = None
-        wake = _wakeup[0] if main else -1
         while not done.is_set():
             if wake >= 0:
                 try:
-                    ready = select.select([wake], [], [], POLL)[0]
+                    ready = select.select([wake, ended_r], [], [], POLL)[0]
                 except (OSError, ValueError):  # the pipe closed: the block is ending
                     wake, ready = -1, []
+                if ended_r in ready:
+                    return
                 if ready:
                     try:
                         got = os.read(wake, 64)
@@ -310,7 +317,13 @@ def watched(where: Callable[[Any], Spot | None], step_timeout: float | None = No
         yield flag
     finally:
         done.set()
+        if ended_w >= 0:
+            os.write(ended_w, b"\0")
         thread.join(timeout=1.0)
+        if ended_r >= 0:
+            os.close(ended_w)
+            if not thread.is_alive():  # else it may still select() on it: left to the process's end
+                os.close(ended_r)
 
 
 def time_limit(text: str) -> float:
