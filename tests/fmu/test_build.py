@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 import subprocess
 import sys
 import zipfile
@@ -15,6 +16,7 @@ from fmpy.validation import validate_fmu
 from lxml import etree
 
 from quadfmu.fmi.making.build import build_id, component_files, package_name, shipped_files
+from quadfmu.fmi.making.bytecode import compiled_name
 from quadfmu.fmi.shared.loops import CONNECTIONS
 from quadfmu.models.controller import RobustIDC
 from quadfmu.models.params import ControllerParams, PlantParams
@@ -84,13 +86,49 @@ def test_fmus_bundle_only_the_runtime_part_of_the_package(built):
     with zipfile.ZipFile(built.fmus["plant"]) as zf:
         names = zf.namelist()
     package = f"resources/{package_name()}/"
-    bundled = sorted(n[len(package):] for n in names if n.startswith(package))
+    bundled = sorted(n[len(package):] for n in names if n.startswith(package) and ".pyc" not in n)
     shipped = [p.relative_to("quadfmu").as_posix() for p in shipped_files()]
     components = [f"components/{f.name}" for f in component_files()] + ["components/__init__.py"]
     assert bundled == sorted(shipped + components)
     assert bundled and all(n.startswith(("models/", "__init__.py", "components/")) for n in bundled)
+    compiled = sorted(n for n in names if n.startswith(package) and ".pyc" in n)
+    assert compiled == sorted(compiled_name(package + n, sys.implementation.cache_tag) for n in bundled)
     assert f"resources/QuadrotorPlant_{build_id()}.py" in names
     assert any(n.startswith("binaries/linux64/") for n in names)
+
+
+_IMPORT_ENTRY = """
+import importlib, sys
+sys.path.insert(0, sys.argv[1])
+importlib.import_module(open(sys.argv[1] + "/slavemodule.txt").read().strip())
+plant = [m for name, m in sys.modules.items() if name.endswith(".models.plant")][0]
+print(getattr(plant, "EDITED", False))
+"""
+
+
+def _loaded_code(resources: str) -> list[str]:
+    """Where the FMU's modules' code came from (``python -v``), the entry module imported as
+    PythonFMU's binary imports it, with byte code neither written nor found elsewhere."""
+    proc = subprocess.run([sys.executable, "-v", "-c", _IMPORT_ENTRY, resources], capture_output=True,
+                          text=True, check=True, env={**os.environ, "PYTHONDONTWRITEBYTECODE": "1"})
+    return [proc.stdout.strip()] + [line for line in proc.stderr.splitlines()
+                                    if line.startswith("# code object from ") and resources in line]
+
+
+def test_an_unpacked_fmu_imports_its_python_from_the_byte_code_it_ships(built, tmp_path):
+    """Every host unpacks an FMU afresh: the entry module and the package come from the checked
+    byte code inside it, which a source edited after unpacking does not outlive."""
+    with zipfile.ZipFile(built.fmus["controller"]) as zf:
+        zf.extractall(tmp_path)
+    resources = str(tmp_path / "resources")
+    edited, *read = _loaded_code(resources)
+    assert edited == "False"
+    assert len(read) >= 20 and all(line.endswith(".pyc'") for line in read), read
+    plant = tmp_path / "resources" / package_name() / "models" / "plant.py"
+    plant.write_text(plant.read_text() + "\nEDITED = True\n")
+    edited, *read = _loaded_code(resources)
+    assert edited == "True"
+    assert [line for line in read if not line.endswith(".pyc'")] == [f"# code object from {plant}"]
 
 
 def test_build_is_idempotent_and_reproducible(built, rebuilt):

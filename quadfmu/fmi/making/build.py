@@ -26,6 +26,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from quadfmu.fmi.making.bytecode import byte_code
 from quadfmu.fmi.making.description import FLAGS, fix_model_description
 from quadfmu.fmi.making.installed import installed_modules, installed_package
 from quadfmu.fmi.making.loader import fmi_loader, wrap
@@ -295,7 +296,8 @@ def finish_fmu(raw: Path, target: Path, table: Iterable, stop_time: float, step:
                standalone: bool = True, fmi: str = "2.0") -> None:
     """Rewrite an FMU as :data:`BUILDERS` build it into ``target``: the native loaders in front of
     the builder's binaries (:func:`~quadfmu.fmi.making.loader.wrap`), the Python record and,
-    ``standalone``, the bundled interpreter, the completed model description, a GUID (FMI 3.0:
+    ``standalone``, the bundled interpreter, the resources' byte code
+    (:mod:`~quadfmu.fmi.making.bytecode`), the completed model description, a GUID (FMI 3.0:
     an instantiation token) derived from the content, fixed timestamps."""
     dropped = BUILDERS[fmi].dropped
     with zipfile.ZipFile(raw) as zin:
@@ -309,6 +311,7 @@ def finish_fmu(raw: Path, target: Path, table: Iterable, stop_time: float, step:
     if filled:  # the record every loader reads; the interpreter for the Linux one
         bundle = fmu_bundle() if standalone and {LINUX64.fmi2, LINUX64.name} & set(filled) else None
         add_runtime(entries, bundle if bundle is not None and bundle.files else None)
+    entries.update(byte_code(entries))  # the resources' Python, compiled once, not by every run
     payload = hashlib.sha256()
     for name in sorted(entries):
         if name != "modelDescription.xml":
