@@ -196,6 +196,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
+BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")
+"""What OpenBLAS reads, first found first, for the number of threads it starts when numpy loads."""
+
+
+def one_blas_thread() -> None:
+    """``quadfmu simulate`` as a process of its own does no linear algebra (the models are plain
+    Python; numpy comes with FMPy and writes large results), yet the OpenBLAS that numpy loads
+    starts a thread for each processor, which costs the command a tenth of a short run's time
+    on a busy machine (docs/performance.md, "The command's start"). One thread, unless the user
+    chose a number or numpy is loaded already."""
+    import os
+
+    if "numpy" not in sys.modules and not any(name in os.environ for name in BLAS_THREADS):
+        os.environ["OPENBLAS_NUM_THREADS"] = "1"
+
+
 def asks_help(argv: Sequence[str]) -> bool:
     """True when ``argv`` asks for a help text (``-h``, ``--help`` or a prefix of it, before any
     ``--``): only then does ``quadfmu simulate`` open the SSP it names to show that system's
@@ -242,6 +258,8 @@ def _main(argv: Sequence[str] | None = None) -> int:
 
         ENDING_PROCESS[0] = True
         COMMAND[0] = f"quadfmu {args.command}"
+        if args.command == "simulate":
+            one_blas_thread()
     return guarded(args.command, lambda: runs[args.command](args), debug=args.debug)
 
 

@@ -9,13 +9,14 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-from quadfmu.cli import COMMANDS, asks_help, main, named_command
+from quadfmu.cli import BLAS_THREADS, COMMANDS, asks_help, main, named_command
 
 ROOT = Path(__file__).resolve().parents[2]
 HEAVY = ("numpy", "dask", "distributed", "SALib", "pyarrow", "matplotlib", "pandas", "scipy")
@@ -95,3 +96,29 @@ def test_the_named_command_is_the_first_word_that_is_not_an_option():
     assert named_command([]) is None
     assert named_command(["campaign", "spec.toml", "--workers", "2"]) == "campaign"
     assert named_command(["-h", "report"]) == "report"
+
+
+BLAS_OF_PROCESS = ("import atexit, os, sys\n"
+                   "atexit.register(lambda: print(os.environ.get('OPENBLAS_NUM_THREADS')))\n"
+                   "from quadfmu.cli import main\n"
+                   "sys.exit(main())\n")
+
+
+@pytest.mark.parametrize("chosen", [None, "4"])
+def test_simulate_as_a_process_starts_one_blas_thread_unless_the_user_chose(chosen, tmp_path):
+    """numpy comes with FMPy and its OpenBLAS starts a thread per processor: the command, which
+    does no linear algebra, asks for one before numpy loads; a number the user set stays."""
+    env = {k: v for k, v in os.environ.items() if k not in BLAS_THREADS}
+    if chosen is not None:
+        env["OMP_NUM_THREADS"] = chosen
+    done = subprocess.run([sys.executable, "-c", BLAS_OF_PROCESS, "simulate", str(tmp_path / "none.ssp")],
+                          cwd=tmp_path, env=env, capture_output=True, text=True)
+    assert done.returncode == 2 and "none.ssp does not exist" in done.stderr
+    assert done.stdout.split() == (["1"] if chosen is None else ["None"])
+
+
+def test_simulate_called_from_python_leaves_the_callers_environment_alone(tmp_path, monkeypatch):
+    for name in BLAS_THREADS:
+        monkeypatch.delenv(name, raising=False)
+    assert main(["simulate", str(tmp_path / "none.ssp")]) == 2
+    assert not set(BLAS_THREADS) & set(os.environ)
