@@ -16,10 +16,13 @@ starts (``from quadfmu.cli import main``), the two trees in turn, the order alte
 Twice: first with no byte code of the project (``PYTHONDONTWRITEBYTECODE=1``, as the shells of
 this project's machines set it: every start compiles each module it imports from source), then
 with the trees compiled (``compileall``, as after ``pip install``). The FMUs' own Python files
-(PythonFMU's and the components', unpacked into a new folder by every run) are compiled by
-every run in both. The best wall time and the best CPU time (user and system, of the child) are
-kept apart: on a busy machine the CPU times are the steadier figures; the targets are read on
-the wall times of compiled trees.
+(PythonFMU's and the components', unpacked into a new folder by every run) are read from the
+byte code the FMUs carry where the tree's build puts it there (quadfmu.fmi.making.bytecode),
+else compiled by every run, in both modes. Between the pairs, ``python -c "import fmpy.fmi2,
+fmpy.ssp.ssd"`` as a whole process: the floor of any run through the FMPy master. The best
+wall time and the best CPU time (user and system, of the child) are kept apart: on a busy
+machine the CPU times are the steadier figures; the targets are read on the wall times of
+compiled trees.
 
 Prints each figure, the new/old ratios, the modules of numpy, Dask, SALib, pyarrow and
 matplotlib that each tree's ``--help`` imports, the new 1 ms run's imports (each where first
@@ -57,6 +60,10 @@ SIMULATE_TARGET = 0.5
 HEAVY = ("numpy", "dask", "distributed", "SALib", "pyarrow", "matplotlib", "pandas", "scipy")
 CONSOLE_SCRIPT = "import sys; from quadfmu.cli import main; sys.exit(main())"
 """What the ``quadfmu`` console script runs (its ``sys.argv[1:]`` the command line)."""
+FMPY_ONLY = "import fmpy.fmi2, fmpy.ssp.ssd"
+"""What any run through the FMPy master imports before it does anything: FMPy's FMI 2.0 calls
+and its SSD reader (``fmpy/__init__.py`` brings numpy, attrs and lxml): the floor of a 1 ms
+``quadfmu simulate`` as long as the master is FMPy's."""
 HEAVY_OF_HELP = ("import contextlib, io, sys\n"
                  "from quadfmu.cli import main\n"
                  "with contextlib.redirect_stdout(io.StringIO()), contextlib.suppress(SystemExit):\n"
@@ -97,12 +104,13 @@ def prepare(tree: Path, out: Path) -> Path:
     return out / "ssp" / "quadrotor.ssp"
 
 
-def whole_process(tree: Path, args: list[str], cwd: Path, mode: str) -> tuple[float, float]:
-    """Wall and CPU time of the ``quadfmu`` command ``args`` run from ``tree`` as a process of
-    its own."""
+def whole_process(tree: Path, args: list[str], cwd: Path, mode: str,
+                  script: str = CONSOLE_SCRIPT) -> tuple[float, float]:
+    """Wall and CPU time of the ``quadfmu`` command ``args`` (or another ``script``) run from
+    ``tree`` as a process of its own."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-c", CONSOLE_SCRIPT, *args], env=environment(tree, mode), cwd=cwd,
+    subprocess.run([sys.executable, "-c", script, *args], env=environment(tree, mode), cwd=cwd,
                    check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -119,7 +127,7 @@ PARTS = (("numpy", ("numpy",)), ("FMPy, attrs, lxml", ("fmpy", "attr", "lxml")),
          ("quadfmu, the rest", ("quadfmu",)), ("pyarrow", ("pyarrow",)))
 """The parts the 1 ms run's imports are summed into (each module's own time, by the first
 of these its name starts with; the FMUs' Python: their copies of the models, ``quadfmu_<digest>``,
-and their PythonFMU, compiled by every run); the rest is ``standard library, other``."""
+and their PythonFMU, read from the FMUs' byte code); the rest is ``standard library, other``."""
 
 
 def _part(name: str) -> str:
@@ -189,6 +197,7 @@ def main() -> None:
         }
         best = {(mode, label, name): (math.inf, math.inf) for mode in MODES for label in trees
                 for name in commands}
+        floor = (math.inf, math.inf)
         for mode in MODES:
             if mode == "compiled":
                 for tree in trees.values():
@@ -200,6 +209,9 @@ def main() -> None:
                         wall, cpu = whole_process(trees[label], argv(label), runs[label], mode)
                         w, c = best[mode, label, name]
                         best[mode, label, name] = (min(w, wall), min(c, cpu))
+                if mode == "compiled":  # between the pairs, on the same machine's state
+                    wall, cpu = whole_process(trees["new"], [], runs["new"], mode, FMPY_ONLY)
+                    floor = (min(floor[0], wall), min(floor[1], cpu))
         imports = import_times(trees["new"], commands["quadfmu simulate, 1 ms"]("new"), runs["new"],
                                args.repeat)
     finally:
@@ -223,18 +235,27 @@ def main() -> None:
     ratio = best["compiled", "new", sim][0] / best["compiled", "old", sim][0]
     print(f"target: quadfmu --help <= {HELP_TARGET:g} s (compiled): {help_new:.3f} s, "
           f"{'met' if help_new <= HELP_TARGET else 'NOT met'}")
+    old_sim = best["compiled", "old", sim]
+    print(f"the floor, Python started and FMPy imported ({FMPY_ONLY}), nothing run: wall {floor[0]:.3f} s, "
+          f"{floor[0] / old_sim[0]:.2f} of the old 1 ms simulate; CPU {floor[1]:.3f} s, "
+          f"{floor[1] / old_sim[1]:.2f}")
     print(f"target: the 1 ms simulate <= {SIMULATE_TARGET:g} of the old code's (compiled, wall): "
           f"{ratio:.2f}, {'met' if ratio <= SIMULATE_TARGET else 'NOT met'}")
     if args.record:
         from figures import record
 
-        record(figures_of(best, imports, os.getloadavg()), "benchmarks/bench_cli_start.py")
+        record(figures_of(best, imports, os.getloadavg(), floor), "benchmarks/bench_cli_start.py")
 
 
-def figures_of(best: dict, imports: dict[str, float], load) -> dict[str, tuple[float, str, str]]:
-    """docs/figures.json's ``cli.*`` entries from the best timings (compiled trees) and the new
-    1 ms run's imports."""
+def figures_of(best: dict, imports: dict[str, float], load,
+               floor: tuple[float, float]) -> dict[str, tuple[float, str, str]]:
+    """docs/figures.json's ``cli.*`` entries from the best timings (compiled trees), the new
+    1 ms run's imports and the floor (:data:`FMPY_ONLY`, wall and CPU)."""
     out = {"cli.load": (load[0], _load(load), "load average")}
+    (wo, co) = best["compiled", "old", "quadfmu simulate, 1 ms"]
+    out["cli.floor.wall"] = (floor[0], f"{floor[0]:.3f} s", "s")
+    out["cli.floor.wall_ratio"] = (floor[0] / wo, f"{floor[0] / wo:.2f}", "floor/old")
+    out["cli.floor.cpu_ratio"] = (floor[1] / co, f"{floor[1] / co:.2f}", "floor/old")
     out.update({f"cli.import.{k}": (v, f"{v:.0f} ms", "ms") for k, v in imports.items()
                 if not k.startswith("part: ")})
     for key, name in (("help", "quadfmu --help"), ("simulate", "quadfmu simulate, 1 ms")):
