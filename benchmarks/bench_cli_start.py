@@ -60,10 +60,11 @@ SIMULATE_TARGET = 0.5
 HEAVY = ("numpy", "dask", "distributed", "SALib", "pyarrow", "matplotlib", "pandas", "scipy")
 CONSOLE_SCRIPT = "import sys; from quadfmu.cli import main; sys.exit(main())"
 """What the ``quadfmu`` console script runs (its ``sys.argv[1:]`` the command line)."""
-FMPY_ONLY = "import fmpy.fmi2, fmpy.ssp.ssd"
-"""What any run through the FMPy master imports before it does anything: FMPy's FMI 2.0 calls
-and its SSD reader (``fmpy/__init__.py`` brings numpy, attrs and lxml): the floor of a 1 ms
-``quadfmu simulate`` as long as the master is FMPy's."""
+FMPY_ONLY = "from quadfmu.cli import one_blas_thread; one_blas_thread(); import fmpy.fmi2, fmpy.ssp.ssd"
+"""What any run through the FMPy master imports before it does anything, as the command does
+it (OpenBLAS asked for one thread first): FMPy's FMI 2.0 calls and its SSD reader
+(``fmpy/__init__.py`` brings numpy, attrs and lxml): the floor of a 1 ms ``quadfmu simulate``
+as long as the master is FMPy's."""
 HEAVY_OF_HELP = ("import contextlib, io, sys\n"
                  "from quadfmu.cli import main\n"
                  "with contextlib.redirect_stdout(io.StringIO()), contextlib.suppress(SystemExit):\n"
@@ -236,9 +237,9 @@ def main() -> None:
     print(f"target: quadfmu --help <= {HELP_TARGET:g} s (compiled): {help_new:.3f} s, "
           f"{'met' if help_new <= HELP_TARGET else 'NOT met'}")
     old_sim = best["compiled", "old", sim]
-    print(f"the floor, Python started and FMPy imported ({FMPY_ONLY}), nothing run: wall {floor[0]:.3f} s, "
-          f"{floor[0] / old_sim[0]:.2f} of the old 1 ms simulate; CPU {floor[1]:.3f} s, "
-          f"{floor[1] / old_sim[1]:.2f}")
+    print(f"the floor, Python started and FMPy imported (python -c {FMPY_ONLY!r}), nothing run: "
+          f"wall {floor[0]:.3f} s, {floor[0] / old_sim[0]:.2f} of the old 1 ms simulate; "
+          f"CPU {floor[1]:.3f} s, {floor[1] / old_sim[1]:.2f}")
     print(f"target: the 1 ms simulate <= {SIMULATE_TARGET:g} of the old code's (compiled, wall): "
           f"{ratio:.2f}, {'met' if ratio <= SIMULATE_TARGET else 'NOT met'}")
     if args.record:
