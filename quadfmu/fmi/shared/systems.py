@@ -78,38 +78,41 @@ class SystemDef:
         return self._parameters
 
 
-SYSTEMS = {
-    "stand": SystemDef("stand", "quadrotor", "QuadrotorSystem", "QuadrotorAttitudeControl",
-                       "Robust IDC attitude loop: wind -> plant <-> controller", dict(FMUS), "stand"),
-    "flight": SystemDef("flight", "quadrotor_flight", "QuadrotorFlight", "QuadrotorFreeFlight",
-                        "Free flight: position loop -> robust IDC -> plant (off the stand), wind",
-                        {c: ALL_FMUS[c] for c in ("plant", "controller", "wind", "position")},
-                        "flight", ("flight",)),
-    "stand_sensed": SystemDef("stand_sensed", "quadrotor_sensed", "QuadrotorSensedSystem",
-                              "QuadrotorSensedAttitudeControl",
-                              "Robust IDC attitude loop with motors and sensors: wind -> plant -> "
-                              "sensors -> controller -> plant",
-                              {c: ALL_FMUS[c] for c in ("plant", "controller", "wind", "sensors")},
-                              "stand_sensed", ("motors",)),
-    "flight_sensed": SystemDef("flight_sensed", "quadrotor_flight_sensed", "QuadrotorFlightSensed",
-                               "QuadrotorSensedFreeFlight",
-                               "Free flight with motors and sensors: position loop -> robust IDC -> "
-                               "plant (off the stand) -> sensors -> robust IDC, wind",
-                               dict(ALL_FMUS), "flight_sensed", ("flight", "motors")),
-    "stand_observer": SystemDef("stand_observer", "quadrotor_observer", "QuadrotorObserverSystem",
-                                "QuadrotorObserverAttitudeControl",
-                                "The sensed stand with the observer-based robust IDC and the sensors "
-                                "as their datasheet gives them: wind -> plant -> sensors -> controller "
-                                "-> plant",
-                                {c: ALL_FMUS[c] for c in ("plant", "controller", "wind", "sensors")},
-                                "stand_sensed", ("motors", "observer")),
-    "flight_observer": SystemDef("flight_observer", "quadrotor_flight_observer", "QuadrotorFlightObserver",
-                                 "QuadrotorObserverFreeFlight",
-                                 "Free flight with motors, the sensors as their datasheet gives them and "
-                                 "the observer-based robust IDC: position loop -> robust IDC -> plant -> "
-                                 "sensors -> robust IDC, wind",
-                                 dict(ALL_FMUS), "flight_sensed", ("flight", "motors", "observer")),
-}
+def _components(*components: str) -> dict[str, str]:
+    """Component name -> FMU model name of ``components``, in that order (the SSD's)."""
+    return {c: ALL_FMUS[c] for c in components}
+
+
+_STAND = ("plant", "controller", "wind")
+_FLIGHT = (*_STAND, "position")
+
+SYSTEMS = {system.name: system for system in (
+    SystemDef("stand", "quadrotor", "QuadrotorSystem", "QuadrotorAttitudeControl",
+              "Robust IDC attitude loop: wind -> plant <-> controller",
+              _components(*_STAND), "stand"),
+    SystemDef("flight", "quadrotor_flight", "QuadrotorFlight", "QuadrotorFreeFlight",
+              "Free flight: position loop -> robust IDC -> plant (off the stand), wind",
+              _components(*_FLIGHT), "flight", ("flight",)),
+    SystemDef("stand_sensed", "quadrotor_sensed", "QuadrotorSensedSystem", "QuadrotorSensedAttitudeControl",
+              "Robust IDC attitude loop with motors and sensors: "
+              "wind -> plant -> sensors -> controller -> plant",
+              _components(*_STAND, "sensors"), "stand_sensed", ("motors",)),
+    SystemDef("flight_sensed", "quadrotor_flight_sensed", "QuadrotorFlightSensed",
+              "QuadrotorSensedFreeFlight",
+              "Free flight with motors and sensors: "
+              "position loop -> robust IDC -> plant (off the stand) -> sensors -> robust IDC, wind",
+              _components(*_FLIGHT, "sensors"), "flight_sensed", ("flight", "motors")),
+    SystemDef("stand_observer", "quadrotor_observer", "QuadrotorObserverSystem",
+              "QuadrotorObserverAttitudeControl",
+              "The sensed stand with the observer-based robust IDC and the sensors as their datasheet "
+              "gives them: wind -> plant -> sensors -> controller -> plant",
+              _components(*_STAND, "sensors"), "stand_sensed", ("motors", "observer")),
+    SystemDef("flight_observer", "quadrotor_flight_observer", "QuadrotorFlightObserver",
+              "QuadrotorObserverFreeFlight",
+              "Free flight with motors, the sensors as their datasheet gives them and the observer-based "
+              "robust IDC: position loop -> robust IDC -> plant -> sensors -> robust IDC, wind",
+              _components(*_FLIGHT, "sensors"), "flight_sensed", ("flight", "motors", "observer")),
+)}
 """The systems of the project, by name."""
 
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
