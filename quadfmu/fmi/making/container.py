@@ -41,20 +41,29 @@ from quadfmu.models.scenario import STEP
 
 _FMI3_TYPE = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
 
-EXPOSED_OUTPUTS = (
+_ATTITUDE = (
     ("plant", "phi", "rad", "Roll angle"),
     ("plant", "theta", "rad", "Pitch angle"),
     ("plant", "psi", "rad", "Yaw angle"),
+)
+"""The plant's Euler angles, which every container exposes."""
+_ROTOR_COMMANDS = (
+    ("controller", "Omega1", "rad/s", "Rotor 1 (front) speed command"),
+    ("controller", "Omega2", "rad/s", "Rotor 2 (left) speed command"),
+    ("controller", "Omega3", "rad/s", "Rotor 3 (rear) speed command"),
+    ("controller", "Omega4", "rad/s", "Rotor 4 (right) speed command"),
+)
+"""The controller's rotor-speed commands, which every container exposes."""
+
+EXPOSED_OUTPUTS = (
+    *_ATTITUDE,
     ("plant", "phi_dot", "rad/s", "Roll angle rate"),
     ("plant", "theta_dot", "rad/s", "Pitch angle rate"),
     ("plant", "psi_dot", "rad/s", "Yaw angle rate"),
     ("controller", "phi_ref", "rad", "Roll reference"),
     ("controller", "theta_ref", "rad", "Pitch reference"),
     ("controller", "psi_ref", "rad", "Yaw reference"),
-    ("controller", "Omega1", "rad/s", "Rotor 1 (front) speed command"),
-    ("controller", "Omega2", "rad/s", "Rotor 2 (left) speed command"),
-    ("controller", "Omega3", "rad/s", "Rotor 3 (rear) speed command"),
-    ("controller", "Omega4", "rad/s", "Rotor 4 (right) speed command"),
+    *_ROTOR_COMMANDS,
     ("controller", "u_theta", "rad/s2", "Robust term, pitch"),
     ("controller", "z_norm", "1", "||z|| of the robust term"),
     ("wind", "tau_wind_y", "N.m", "Disturbance torque about y_B"),
@@ -78,19 +87,14 @@ FLIGHT_EXPOSED_OUTPUTS = (
     ("plant", "x", "m", "Position, north"),
     ("plant", "y", "m", "Position, east"),
     ("plant", "z", "m", "Position, down"),
-    ("plant", "phi", "rad", "Roll angle"),
-    ("plant", "theta", "rad", "Pitch angle"),
-    ("plant", "psi", "rad", "Yaw angle"),
+    *_ATTITUDE,
     ("position", "x_ref", "m", "Reference position, north"),
     ("position", "y_ref", "m", "Reference position, east"),
     ("position", "z_ref", "m", "Reference position, down"),
     ("position", "phi_cmd", "rad", "Roll reference"),
     ("position", "theta_cmd", "rad", "Pitch reference"),
     ("position", "thrust_cmd", "N", "Commanded total thrust"),
-    ("controller", "Omega1", "rad/s", "Rotor 1 (front) speed command"),
-    ("controller", "Omega2", "rad/s", "Rotor 2 (left) speed command"),
-    ("controller", "Omega3", "rad/s", "Rotor 3 (rear) speed command"),
-    ("controller", "Omega4", "rad/s", "Rotor 4 (right) speed command"),
+    *_ROTOR_COMMANDS,
     ("wind", "wind_x", "m/s", "Wind velocity, north"),
     ("wind", "wind_y", "m/s", "Wind velocity, east"),
     ("wind", "wind_z", "m/s", "Wind velocity, down"),
