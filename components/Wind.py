@@ -13,22 +13,6 @@ from ..models.adapter import NED, CoreAdapter, parameter_rows, per_axis, signal_
 _P = wind.default_scenario_wind()
 
 
-def _torque_rows(axis: str) -> dict[str, tuple[str, str, str]]:
-    a = axis
-    return {
-        f"tau_const_{a}": ("tunable", "N.m", f"Constant disturbance torque about {a}_B"),
-        f"tau_step_{a}": ("tunable", "N.m", f"Step torque about {a}_B, from tau_step_time_{a} on"),
-        f"tau_step_time_{a}": ("tunable", "s", f"Time of the {a} step"),
-        f"tau_sin_amp_{a}": ("tunable", "N.m", f"Amplitude of the {a} sinusoid"),
-        f"tau_sin_freq_{a}": ("tunable", "Hz", f"Frequency of the {a} sinusoid"),
-        f"tau_sin_phase_{a}": ("tunable", "rad", f"Phase of the {a} sinusoid"),
-        f"tau_pulse_amp_{a}": ("tunable", "N.m", f"Peak of the {a} 1-cosine pulse"),
-        f"tau_pulse_start_{a}": ("tunable", "s", f"Start of the {a} 1-cosine pulse"),
-        f"tau_pulse_length_{a}": ("tunable", "s", f"Duration of the {a} 1-cosine pulse"),
-        f"tau_noise_std_{a}": ("fixed", "N.m", f"Standard deviation of the {a} band-limited noise"),
-    }
-
-
 _PARAMETERS = {
     "seed": ("fixed", "", "Seed of the one random generator of this FMU"),
     **per_axis(NED, ("wind_mean_{a}", "tunable", "m/s", "Mean wind, {dir}")),
@@ -38,7 +22,16 @@ _PARAMETERS = {
     "turbulence_w20": ("fixed", "m/s", "Wind speed at 20 ft for Dryden turbulence (0: none; 7.7: light)"),
     "altitude": ("fixed", "m", "Altitude for the low-altitude Dryden forms (MIL-HDBK-1797)"),
     "airspeed_floor": ("fixed", "m/s", "Lower bound of the airspeed V in L/V (hover)"),
-    **_torque_rows("x"), **_torque_rows("y"), **_torque_rows("z"),
+    **per_axis(NED, ("tau_const_{a}", "tunable", "N.m", "Constant disturbance torque about {a}_B"),
+               ("tau_step_{a}", "tunable", "N.m", "Step torque about {a}_B, from tau_step_time_{a} on"),
+               ("tau_step_time_{a}", "tunable", "s", "Time of the {a} step"),
+               ("tau_sin_amp_{a}", "tunable", "N.m", "Amplitude of the {a} sinusoid"),
+               ("tau_sin_freq_{a}", "tunable", "Hz", "Frequency of the {a} sinusoid"),
+               ("tau_sin_phase_{a}", "tunable", "rad", "Phase of the {a} sinusoid"),
+               ("tau_pulse_amp_{a}", "tunable", "N.m", "Peak of the {a} 1-cosine pulse"),
+               ("tau_pulse_start_{a}", "tunable", "s", "Start of the {a} 1-cosine pulse"),
+               ("tau_pulse_length_{a}", "tunable", "s", "Duration of the {a} 1-cosine pulse"),
+               ("tau_noise_std_{a}", "fixed", "N.m", "Standard deviation of the {a} band-limited noise")),
     "tau_noise_bandwidth": ("fixed", "Hz", "Corner frequency of the torque noise"),
 }
 
