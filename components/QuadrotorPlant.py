@@ -44,11 +44,8 @@ _PARAMETERS = {
     "drag_body_rates": ("tunable", "", "False: tau_D = -K_m Theta_dot (the contract); true: -K_m omega, dissipative at any attitude"),
 }
 
-VARIABLES = (
-    Var("Omega1", "input", "continuous", _HOVER, "rad/s", "Speed of rotor 1 (front, +x, counter-clockwise from above), >= 0"),
-    Var("Omega2", "input", "continuous", _HOVER, "rad/s", "Speed of rotor 2 (left, -y, clockwise from above), >= 0"),
-    Var("Omega3", "input", "continuous", _HOVER, "rad/s", "Speed of rotor 3 (rear, -x, counter-clockwise from above), >= 0"),
-    Var("Omega4", "input", "continuous", _HOVER, "rad/s", "Speed of rotor 4 (right, +y, clockwise from above), >= 0"),
+VARIABLES = signal_rows("input", "continuous", per_axis(
+    ROTORS, ("Omega{a}", "rad/s", "Speed of rotor {a} ({where}, {arm}, {spin} from above), >= 0")), _HOVER,
 ) + signal_rows("input", "continuous", WIND_SIGNALS, 0.0) + (
     Var("phi", "output", "continuous", None, "rad", "Roll angle (ZYX Euler)"),
     Var("theta", "output", "continuous", None, "rad", "Pitch angle (ZYX Euler), positive nose up"),

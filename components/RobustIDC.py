@@ -9,7 +9,7 @@ the step from the communication points."""
 from __future__ import annotations
 
 from ..models import controller
-from ..models.adapter import EULER, CoreAdapter, Var, parameter_rows, per_axis, signal_rows
+from ..models.adapter import EULER, ROTORS, CoreAdapter, Var, parameter_rows, per_axis, signal_rows
 from ..models.params import ControllerParams
 
 _P = ControllerParams()
@@ -52,10 +52,7 @@ _PARAMETERS = {
 }
 
 _OUTPUTS = {
-    "Omega1": ("rad/s", "Rotor 1 (front) speed command"),
-    "Omega2": ("rad/s", "Rotor 2 (left) speed command"),
-    "Omega3": ("rad/s", "Rotor 3 (rear) speed command"),
-    "Omega4": ("rad/s", "Rotor 4 (right) speed command"),
+    **per_axis(ROTORS, ("Omega{a}", "rad/s", "Rotor {a} ({where}) speed command")),
     "phi_ref": ("rad", "Roll reference"),
     "theta_ref": ("rad", "Pitch reference (third-order polynomial)"),
     "psi_ref": ("rad", "Yaw reference"),

@@ -126,8 +126,13 @@ word, ``{rate}`` the body rate about the same axis."""
 NED = ({"a": "x", "dir": "north"}, {"a": "y", "dir": "east"}, {"a": "z", "dir": "down"})
 """The three NED axes (and body axes: ``{a}_B``), for :func:`per_axis`: ``{a}`` the letter,
 ``{dir}`` the direction."""
-ROTORS = tuple({"a": str(i)} for i in range(1, 5))
-"""The four rotors, for :func:`per_axis`: ``{a}`` the number."""
+ROTORS = ({"a": "1", "where": "front", "arm": "+x", "spin": "counter-clockwise"},
+          {"a": "2", "where": "left", "arm": "-y", "spin": "clockwise"},
+          {"a": "3", "where": "rear", "arm": "-x", "spin": "counter-clockwise"},
+          {"a": "4", "where": "right", "arm": "+y", "spin": "clockwise"})
+"""The four rotors (docs/interface.md), for :func:`per_axis`: ``{a}`` the number, ``{where}`` its
+place, ``{arm}`` the body axis its arm points along, ``{spin}`` its sense of rotation seen from
+above."""
 
 
 def per_axis(axes: tuple[dict[str, str], ...], *rows: tuple[str, ...],
