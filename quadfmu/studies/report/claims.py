@@ -22,6 +22,11 @@ def _claim(cid: str, claim: str, verdict: str, evidence: str, where: str) -> dic
     return {"id": cid, "claim": claim, "verdict": verdict, "evidence": evidence, "where": where}
 
 
+def _verdict(checks: Sequence[bool]) -> str:
+    """A claim tested by several checks: it holds if all pass, in part if some do."""
+    return "holds" if all(checks) else "holds in part" if any(checks) else "does not hold"
+
+
 def claim_tracking(d: Mapping[str, Any], fig: Callable[[str], str]) -> dict[str, str]:
     m2, m0 = d["ablation"]["imperfect_mode2"]["metrics"], d["ablation"]["imperfect_mode0"]["metrics"]
     ratio = m0["rms_theta_error"] / m2["rms_theta_error"]
@@ -30,7 +35,7 @@ def claim_tracking(d: Mapping[str, Any], fig: Callable[[str], str]) -> dict[str,
     together = unc["factors"]["all"]
     dist = d["sweeps"]["disturbance"]["off_target_from"]
     checks = [m2["rms_theta_error"] <= TARGET_RMS, ratio >= ROBUST_RATIO, single <= TARGET_RMS]
-    verdict = "holds" if all(checks) else "holds in part" if any(checks) else "does not hold"
+    verdict = _verdict(checks)
     where_lost = (f"is missed from ×{dist['bad']:g} the seed-scenario torques" if dist["bad"] is not None
                   else "holds over the whole disturbance sweep")
     extremes = ", ".join(f"{mrad(e['rms_theta_error'])} mrad at ×{e['level']:g}" for e in together)
@@ -65,7 +70,7 @@ def claim_chattering(d: Mapping[str, Any], fig: Callable[[str], str]) -> dict[st
     c0, c1, c2 = (a[f"imperfect_mode{i}"]["metrics"]["chattering_index"] for i in (0, 1, 2))
     s1, s2 = (a[f"imperfect_mode{i}"]["metrics"]["saturation_share"] for i in (1, 2))
     checks = [c2 <= SMOOTH_FACTOR * c0, c1 >= SWITCHING_RATIO * c2]
-    verdict = "holds" if all(checks) else "holds in part" if any(checks) else "does not hold"
+    verdict = _verdict(checks)
     return _claim("chattering", "Chattering eliminated by the boundary layer", verdict,
                   f"chattering index {g3(c2)} rad/s² with the boundary layer, {g3(c0)} without robust term "
                   f"(allowed ≤ {SMOOTH_FACTOR:g}×), {g3(c1)} with the switching law ({c1 / c2:.3g}×, needed "
