@@ -12,7 +12,6 @@ from ..models.adapter import NED, CoreAdapter, parameter_rows, per_axis, signal_
 
 _P = wind.default_scenario_wind()
 
-
 _PARAMETERS = {
     "seed": ("fixed", "", "Seed of the one random generator of this FMU"),
     **per_axis(NED, ("wind_mean_{a}", "tunable", "m/s", "Mean wind, {dir}")),
