@@ -449,25 +449,20 @@ static fmi2Status unsupported(qfmu_record* rec, fmi2Status s, const char* catego
 QFMU_UNSUPPORTED(QFMU_REFUSE)
 #undef QFMU_REFUSE
 
-EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real* v)
-{
-    TAKE(c, rec);
-    NEED(rec, v);
-    if (k != fmi2LastSuccessfulTime)
-        return unsupported(rec, fmi2Discard, NULL, "Invalid status inquiry for fmi2GetRealStatus");
-    *v = rec->last_time;
-    DONE(rec, fmi2OK);
-}
-
-EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean* v)
-{
-    TAKE(c, rec);
-    NEED(rec, v);
-    if (k != fmi2Terminated)
-        return unsupported(rec, fmi2Discard, NULL, "FMI function not supported: fmi2GetBooleanStatus");
-    *v = rec->terminated;
-    DONE(rec, fmi2OK);
-}
+/* The two status inquiries PythonFMU answers, each for one kind, from its record of the last step:
+ * the kind answered, the record's field, PythonFMU's message for any other kind (fmi2Discard). */
+#define QFMU_STATUS_INQUIRY(Kind, T, answered, field, message)                                     \
+    EXPORT fmi2Status fmi2Get##Kind##Status(fmi2Component c, const fmi2StatusKind k, T* v)         \
+    {                                                                                              \
+        TAKE(c, rec);                                                                              \
+        NEED(rec, v);                                                                              \
+        if (k != answered) return unsupported(rec, fmi2Discard, NULL, message);                    \
+        *v = rec->field;                                                                           \
+        DONE(rec, fmi2OK);                                                                         \
+    }
+QFMU_STATUS_INQUIRY(Real, fmi2Real, fmi2LastSuccessfulTime, last_time, "Invalid status inquiry for fmi2GetRealStatus")
+QFMU_STATUS_INQUIRY(Boolean, fmi2Boolean, fmi2Terminated, terminated, "FMI function not supported: fmi2GetBooleanStatus")
+#undef QFMU_STATUS_INQUIRY
 
 #undef TAKE
 #undef DONE
