@@ -32,7 +32,6 @@
 #include <fcntl.h>
 #include <limits.h>
 #include <pwd.h>
-#include <stdarg.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -46,15 +45,7 @@
 #endif
 
 static char reason[2048]; /* why the last step failed */
-
-static void say(const char* fmt, ...) __attribute__((format(printf, 1, 2)));
-static void say(const char* fmt, ...)
-{
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(reason, sizeof reason, fmt, ap);
-    va_end(ap);
-}
+#define say(...) snprintf(reason, sizeof reason, __VA_ARGS__) /* a printf format and its values */
 
 /* ---- SHA-256 (FIPS 180-4) ---------------------------------------------------------------- */
 typedef struct {

@@ -77,14 +77,7 @@ static struct {
     int nfiles, found;
 } cfg;
 
-static void note_why(const char* fmt, ...) __attribute__((format(printf, 1, 2)));
-static void note_why(const char* fmt, ...)
-{
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(why, sizeof why, fmt, ap);
-    va_end(ap);
-}
+#define note_why(...) snprintf(why, sizeof why, __VA_ARGS__) /* a printf format and its values */
 
 static void add_trace(const char* fmt, ...) __attribute__((format(printf, 1, 2)));
 static void add_trace(const char* fmt, ...)
