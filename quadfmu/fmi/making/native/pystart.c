@@ -99,6 +99,22 @@ static void copy_out(char* err, size_t n, const char* msg)
     if (err && n) snprintf(err, n, "%s", msg);
 }
 
+/* The search's end when no Python is usable (started -1): the failure says what this FMU needs
+ * (a printf format and its values), every candidate tried and why not (the trace), and what to
+ * do (advice; each system's ends with the same last resort, QFMU_LAST_RESORT). */
+#define QFMU_LAST_RESORT "run the FMU in a Python-based importer such as FMPy"
+static void none_usable(const char* advice, const char* needs, ...) __attribute__((format(printf, 2, 3)));
+static void none_usable(const char* advice, const char* needs, ...)
+{
+    char what[512];
+    va_list ap;
+    va_start(ap, needs);
+    vsnprintf(what, sizeof what, needs, ap);
+    va_end(ap);
+    snprintf(failure, sizeof failure, "no usable Python found: this FMU needs %s. Tried: %s. %s", what, trace, advice);
+    started = -1;
+}
+
 /* ---- python.cfg -------------------------------------------------------------------------- */
 static void read_config(void)
 {
@@ -489,12 +505,9 @@ static void find_and_start(void)
     if (count == 0)
         add_trace("no python3X.dll or python3.dll on PATH, no py launcher default, no 64-bit CPython 3.%d+ "
                   "under Software\\Python\\PythonCore in HKCU or HKLM", QFMU_MIN_MINOR);
-    snprintf(failure, sizeof failure,
-             "no usable Python found: this FMU needs a 64-bit CPython 3.%d or later (its python3X.dll, with "
-             "python3.dll beside it). Tried: %s. Install one from python.org (it registers itself for the py "
-             "launcher; or add it to PATH), or run the FMU in a Python-based importer such as FMPy",
-             QFMU_MIN_MINOR, trace);
-    started = -1;
+    none_usable("Install one from python.org (it registers itself for the py launcher; or add it to PATH), "
+                "or " QFMU_LAST_RESORT,
+                "a 64-bit CPython 3.%d or later (its python3X.dll, with python3.dll beside it)", QFMU_MIN_MINOR);
 }
 #elif defined(__APPLE__)
 /* macOS: the process's Python (the host's own, whichever image of the process has it), else the
@@ -524,13 +537,10 @@ static void mac_find_and_start(void)
         add_trace("no libpython3.X.dylib or Python.framework of CPython 3.%d to 3.%d: not beside a python3 on "
                   "PATH, in pyenv's versions, /Library/Frameworks, Homebrew's /opt/homebrew or /usr/local, "
                   "nor the Command Line Tools", QFMU_MIN_MINOR, QFMU_MAX_MINOR);
-    snprintf(failure, sizeof failure,
-             "no usable Python found: this FMU needs CPython 3.%d to 3.%d as a shared library or framework (it "
-             "was built with %s). Tried: %s. Install one from python.org, or with Homebrew (brew install "
-             "python@3.12), or pyenv with PYTHON_CONFIGURE_OPTS=--enable-shared; or run the FMU in a "
-             "Python-based importer such as FMPy",
-             QFMU_MIN_MINOR, QFMU_MAX_MINOR, cfg.version[0] ? cfg.version : "an unknown version", trace);
-    started = -1;
+    none_usable("Install one from python.org, or with Homebrew (brew install python@3.12), or pyenv with "
+                "PYTHON_CONFIGURE_OPTS=--enable-shared; or " QFMU_LAST_RESORT,
+                "CPython 3.%d to 3.%d as a shared library or framework (it was built with %s)", QFMU_MIN_MINOR,
+                QFMU_MAX_MINOR, cfg.version[0] ? cfg.version : "an unknown version");
 }
 #define find_and_start mac_find_and_start
 #else
@@ -584,13 +594,10 @@ static void find_and_start(void)
             started = 1;
             return;
         }
-    snprintf(failure, sizeof failure,
-             "no usable Python found: this FMU needs the shared library of CPython 3.%d to 3.%d (it was built "
-             "with %s). Tried: %s. Install one (on Debian/Ubuntu: apt-get install libpython3.X), use the "
-             "standalone FMUs (built with their own interpreter, docs/interop.md), or run the FMU in a "
-             "Python-based importer such as FMPy",
-             QFMU_MIN_MINOR, QFMU_MAX_MINOR, cfg.version[0] ? cfg.version : "an unknown version", trace);
-    started = -1;
+    none_usable("Install one (on Debian/Ubuntu: apt-get install libpython3.X), use the standalone FMUs (built "
+                "with their own interpreter, docs/interop.md), or " QFMU_LAST_RESORT,
+                "the shared library of CPython 3.%d to 3.%d (it was built with %s)", QFMU_MIN_MINOR, QFMU_MAX_MINOR,
+                cfg.version[0] ? cfg.version : "an unknown version");
 }
 #endif
 
