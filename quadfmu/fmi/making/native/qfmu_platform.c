@@ -115,18 +115,25 @@ const char* qfmu_getenv(const char* name) { return getenv(name); }
 int qfmu_setenv(const char* name, const char* value) { return setenv(name, value, 1); }
 int qfmu_unsetenv(const char* name) { return unsetenv(name); }
 
-static pthread_mutex_t qfmu_mutex = PTHREAD_MUTEX_INITIALIZER;
-void qfmu_lock(void) { pthread_mutex_lock(&qfmu_mutex); }
-void qfmu_unlock(void) { pthread_mutex_unlock(&qfmu_mutex); }
-static pthread_mutex_t qfmu_reg_mutex = PTHREAD_MUTEX_INITIALIZER;
-void qfmu_registry_lock(void) { pthread_mutex_lock(&qfmu_reg_mutex); }
-void qfmu_registry_unlock(void) { pthread_mutex_unlock(&qfmu_reg_mutex); }
+/* a lock, for the loader's locks (below) */
+typedef pthread_mutex_t qfmu_mutex;
+#define QFMU_MUTEX_INIT PTHREAD_MUTEX_INITIALIZER
+#define qfmu_mutex_acquire pthread_mutex_lock
+#define qfmu_mutex_release pthread_mutex_unlock
 #ifdef __APPLE__
 #include "qfmu_platform_macos.c" /* where macOS keeps its Pythons */
 #endif
 #endif
 
 /* ---- every platform ------------------------------------------------------------------ */
+/* The loader's two locks, over the platform's lock (qfmu_mutex): its one-time work, and the
+ * instance registry's look-ups and updates (registry.h). */
+static qfmu_mutex qfmu_once_mutex = QFMU_MUTEX_INIT, qfmu_reg_mutex = QFMU_MUTEX_INIT;
+void qfmu_lock(void) { qfmu_mutex_acquire(&qfmu_once_mutex); }
+void qfmu_unlock(void) { qfmu_mutex_release(&qfmu_once_mutex); }
+void qfmu_registry_lock(void) { qfmu_mutex_acquire(&qfmu_reg_mutex); }
+void qfmu_registry_unlock(void) { qfmu_mutex_release(&qfmu_reg_mutex); }
+
 int qfmu_own_directory(char* out, size_t size)
 {
     if (!qfmu_lib_path_of((const void*)&qfmu_own_directory, 1, out, size)) return 0;

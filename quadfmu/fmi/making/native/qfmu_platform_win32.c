@@ -342,13 +342,11 @@ int qfmu_unsetenv(const char* name)
     return put_everywhere(wname, L"");
 }
 
-/* ---- the lock ---------------------------------------------------------------------------- */
-static SRWLOCK qfmu_srw = SRWLOCK_INIT;
-void qfmu_lock(void) { AcquireSRWLockExclusive(&qfmu_srw); }
-void qfmu_unlock(void) { ReleaseSRWLockExclusive(&qfmu_srw); }
-static SRWLOCK qfmu_reg_srw = SRWLOCK_INIT;
-void qfmu_registry_lock(void) { AcquireSRWLockExclusive(&qfmu_reg_srw); }
-void qfmu_registry_unlock(void) { ReleaseSRWLockExclusive(&qfmu_reg_srw); }
+/* ---- a lock, for the loader's locks (qfmu_platform.c) ----------------------------------- */
+typedef SRWLOCK qfmu_mutex;
+#define QFMU_MUTEX_INIT SRWLOCK_INIT
+#define qfmu_mutex_acquire AcquireSRWLockExclusive
+#define qfmu_mutex_release ReleaseSRWLockExclusive
 
 /* ---- per-thread slots (a fiber-local slot: its callback runs when the thread ends) ------- */
 static DWORD qfmu_fls = FLS_OUT_OF_INDEXES;
