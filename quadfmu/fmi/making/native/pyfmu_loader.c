@@ -80,10 +80,11 @@ typedef struct {
 
 
 
-/* The host's logger; its message is a printf format: every '%' doubled. */
-static void log_to_host(const fmi2CallbackFunctions* f, fmi2String instance, fmi2Status s, const char* category,
-                        const char* msg)
+/* The host's logger (a qfmu_host_log: host is the host's fmi2CallbackFunctions); its message is a
+ * printf format: every '%' doubled. */
+static void log_to_host(const void* host, fmi2String instance, int s, const char* category, const char* msg)
 {
+    const fmi2CallbackFunctions* f = (const fmi2CallbackFunctions*)host;
     size_t len = strlen(msg);
     char* buf = (char*)malloc(2 * len + 1);
     if (buf) {
@@ -95,20 +96,11 @@ static void log_to_host(const fmi2CallbackFunctions* f, fmi2String instance, fmi
         buf[j] = '\0';
     }
     if (f != NULL && f->logger != NULL)
-        f->logger(f->componentEnvironment, instance ? instance : "", s, category, buf ? buf : "(out of memory)");
+        f->logger(f->componentEnvironment, instance ? instance : "", (fmi2Status)s, category,
+                  buf ? buf : "(out of memory)");
     else
         fprintf(stderr, "[%s] %s\n", instance ? instance : "", msg);
     free(buf);
-}
-
-#define HOST(rec) ((const fmi2CallbackFunctions*)(rec)->host)
-
-/* The front end started (qfmu_loaded), or 0 with the reason logged to the host's logger. */
-static int started(const fmi2CallbackFunctions* f, fmi2String instance)
-{
-    if (qfmu_loaded()) return 1;
-    log_to_host(f, instance, fmi2Error, "logStatusError", qfmu_failure);
-    return 0;
 }
 
 #ifdef QFMU_CONTAINER
@@ -169,7 +161,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
                                      fmi2String fmuResourceLocation, const fmi2CallbackFunctions* functions,
                                      fmi2Boolean visible, fmi2Boolean loggingOn)
 {
-    if (!started(functions, instanceName)) return NULL;
+    if (!qfmu_started(log_to_host, functions, instanceName)) return NULL;
     return qfmu_container_adopt(R.fmi2Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions,
                                                   visible, loggingOn), R.fmi2FreeInstance);
 }
@@ -209,7 +201,7 @@ static int load(void)
 static void library_log(qfmu_record* rec, int status, const char* category, const char* message)
 {
     if (!rec->logging || !qfmu_category_passes(rec, category)) return;
-    log_to_host(HOST(rec), rec->name, qfmu_status(status), category && category[0] ? category : NULL, message);
+    log_to_host(rec->host, rec->name, qfmu_status(status), category && category[0] ? category : NULL, message);
 }
 
 static void slave_log(void* context, int status, const char* category, const char* message, int debug)
@@ -234,6 +226,7 @@ static const qfmu_slave_names NAMES = {
     {"[setReal] PyObject_CallMethod", "[setInteger] PyObject_CallMethod", NULL, NULL,
      "[setBoolean] PyObject_CallMethod", "[setString] PyObject_CallMethod"},
     0, QFMU_EXCEPTION_STATUS};
+static const qfmu_front FRONT = {"fmi2Instantiate", log_to_host, &NAMES, slave_log};
 
 EXPORT const char* fmi2GetTypesPlatform(void) { return "default"; }
 EXPORT const char* fmi2GetVersion(void) { return "2.0"; }
@@ -242,12 +235,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
                                      fmi2String fmuResourceLocation, const fmi2CallbackFunctions* functions,
                                      fmi2Boolean visible, fmi2Boolean loggingOn)
 {
-    if (!started(functions, instanceName)) return NULL;
-    if (loggingOn) {
-        char searched[sizeof qfmu_failure];
-        log_to_host(functions, instanceName, fmi2OK, "logAll", qfmu_python_info());
-        log_to_host(functions, instanceName, fmi2OK, "logAll", qfmu_python_search(searched, sizeof searched));
-    }
+    if (!qfmu_started(log_to_host, functions, instanceName)) return NULL;
     char why[512], resources[QFMU_PATH_MAX];
     int token = qfmu_token_ok("fmi2Instantiate", "guid", "fmuGUID", fmuGUID, why, sizeof why);
     if (fmuType != fmi2CoSimulation && (fmuType != fmi2ModelExchange || qfmu_cosim_only)) {
@@ -265,22 +253,9 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, 
                  "resources folder holds slavemodule.txt", fmuResourceLocation);
         token = 0;
     }
-    if (!token) {
-        log_to_host(functions, instanceName, fmi2Error, "logStatusError", why);
-        return NULL;
-    }
-    qfmu_record* rec = qfmu_record_new(instanceName, functions, sizeof *functions, loggingOn);
-    if (!rec) {
-        log_to_host(functions, instanceName, fmi2Error, "logStatusError", "fmi2Instantiate: out of memory");
-        return NULL;
-    }
-    rec->last_time = NAN; /* PythonFMU's start */
-    int out_of_memory;
-    if (!qfmu_record_serve(rec, &NAMES, resources, visible, slave_log, &out_of_memory)) {
-        if (out_of_memory)
-            log_to_host(functions, instanceName, fmi2Error, "logStatusError", "fmi2Instantiate: out of memory");
-        return NULL;
-    }
+    qfmu_record* rec = qfmu_instantiate(&FRONT, token ? NULL : why, functions, sizeof *functions, instanceName,
+                                        loggingOn, resources, visible);
+    if (rec) rec->last_time = NAN; /* PythonFMU's start */
     return rec;
 }
 
@@ -288,9 +263,7 @@ EXPORT void fmi2FreeInstance(fmi2Component c) { qfmu_free_instance(c); }
 
 QFMU_OWN_EXPORTS
 
-/* ---- the calls: each takes the instance for its length -------------------------------------- */
-#define TAKE(c, rec) qfmu_record* rec = (qfmu_record*)qfmu_take(c); if (!rec) return fmi2Error
-#define DONE(rec, r) do { fmi2Status r_ = qfmu_status(r); qfmu_give(rec); return r_; } while (0)
+/* ---- the calls: each takes the instance for its length (TAKE, DONE: registry.h) ---------------- */
 #define NEED(rec, cond) do { if (!(cond)) DONE(rec, fmi2Error); } while (0)
 
 EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[])
@@ -299,7 +272,7 @@ EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n,
     NEED(rec, QFMU_ARRAY(cat, n));
     for (size_t i = 0; i < n; ++i) NEED(rec, cat[i]);
     if (!qfmu_set_categories(rec, on, n, cat)) {
-        log_to_host(HOST(rec), rec->name, fmi2Error, "logStatusError", "fmi2SetDebugLogging: out of memory; the "
+        log_to_host(rec->host, rec->name, fmi2Error, "logStatusError", "fmi2SetDebugLogging: out of memory; the "
                     "logger's settings are unchanged");
         DONE(rec, fmi2Error);
     }
@@ -378,10 +351,7 @@ EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate* s)
 {
     TAKE(c, rec);
     NEED(rec, s && (*s == NULL || qfmu_reg_has_state(*s, rec))); /* an existing state is replaced */
-    void* made = NULL;
-    int r = qfmu_slave_get_state(rec->slave, &made);
-    r = qfmu_state_made(rec, r, made, s);
-    DONE(rec, r);
+    DONE(rec, qfmu_state_get(rec, s));
 }
 
 EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s)
@@ -396,9 +366,7 @@ EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate* s)
     TAKE(c, rec);
     NEED(rec, s);
     if (*s == NULL) DONE(rec, fmi2OK); /* nothing to free, as the standard says */
-    NEED(rec, qfmu_reg_remove_state(*s, rec));
-    qfmu_slave_state_free(*s);
-    *s = NULL;
+    NEED(rec, qfmu_state_drop(rec, s));
     DONE(rec, fmi2OK);
 }
 
@@ -420,10 +388,7 @@ EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], s
 {
     TAKE(c, rec);
     NEED(rec, QFMU_ARRAY(b, n) && s && (*s == NULL || qfmu_reg_has_state(*s, rec)));
-    void* made = NULL;
-    int r = qfmu_slave_deserialize(rec->slave, b, n, &made);
-    r = qfmu_state_made(rec, r, made, s);
-    DONE(rec, r);
+    DONE(rec, qfmu_state_deserialize(rec, b, n, s));
 }
 
 /* ---- what PythonFMU does not implement: its messages and statuses (fmi2.cpp) ------------------ */
@@ -464,8 +429,6 @@ QFMU_STATUS_INQUIRY(Real, fmi2Real, fmi2LastSuccessfulTime, last_time, "Invalid 
 QFMU_STATUS_INQUIRY(Boolean, fmi2Boolean, fmi2Terminated, terminated, "FMI function not supported: fmi2GetBooleanStatus")
 #undef QFMU_STATUS_INQUIRY
 
-#undef TAKE
-#undef DONE
 #undef NEED
 #endif
 

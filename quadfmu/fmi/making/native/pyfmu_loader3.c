@@ -46,23 +46,31 @@
 #define EXPORT QFMU_EXPORT
 
 
-/* FMI 3.0's logger takes the message as text, not as a format. */
-static void log_to_host(fmi3LogMessageCallback logger, fmi3InstanceEnvironment env, fmi3String instance,
-                        fmi3Status s, const char* category, const char* msg)
+/* What the record keeps of the host (the front end's part of it). */
+typedef struct {
+    fmi3LogMessageCallback log;
+    fmi3InstanceEnvironment env;
+} host3;
+
+/* The host's logger (a qfmu_host_log: host is a host3); FMI 3.0's takes the message as text, not
+ * as a format. */
+static void log_to_host(const void* host, fmi3String instance, int s, const char* category, const char* msg)
 {
-    if (logger != NULL)
-        logger(env, s, category, msg);
+    const host3* h = (const host3*)host;
+    if (h->log != NULL)
+        h->log(h->env, (fmi3Status)s, category, msg);
     else
         fprintf(stderr, "[%s] %s\n", instance ? instance : "", msg);
 }
 
-/* The front end started (qfmu_loaded), or 0 with the reason logged to the host's logger. */
-static int started(fmi3LogMessageCallback logger, fmi3InstanceEnvironment env, fmi3String instance)
-{
-    if (qfmu_loaded()) return 1;
-    log_to_host(logger, env, instance, fmi3Error, "logStatusError", qfmu_failure);
-    return 0;
-}
+/* fmi3InstantiateCoSimulation's parameters, for both its definitions (the container's and the
+ * component FMUs'). */
+#define QFMU_INSTANTIATE_CO_SIMULATION_PARAMS                                                                   \
+    (fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath, fmi3Boolean visible,      \
+     fmi3Boolean loggingOn, fmi3Boolean eventModeUsed, fmi3Boolean earlyReturnAllowed,                          \
+     const fmi3ValueReference requiredIntermediateVariables[], size_t nRequiredIntermediateVariables,           \
+     fmi3InstanceEnvironment instanceEnvironment, fmi3LogMessageCallback logMessage,                            \
+     fmi3IntermediateUpdateCallback intermediateUpdate)
 
 EXPORT const char* fmi3GetVersion(void) { return "3.0"; }
 
@@ -71,7 +79,8 @@ EXPORT fmi3Instance fmi3InstantiateModelExchange(
     fmi3Boolean loggingOn, fmi3InstanceEnvironment instanceEnvironment, fmi3LogMessageCallback logMessage)
 {
     (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
-    log_to_host(logMessage, instanceEnvironment, instanceName, fmi3Error, "logStatusError",
+    const host3 host = {logMessage, instanceEnvironment};
+    log_to_host(&host, instanceName, fmi3Error, "logStatusError",
                 "this FMU supports co-simulation only (fmi3InstantiateCoSimulation), not model exchange");
     return NULL;
 }
@@ -84,7 +93,8 @@ EXPORT fmi3Instance fmi3InstantiateScheduledExecution(
 {
     (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
     (void)clockUpdate; (void)lockPreemption; (void)unlockPreemption;
-    log_to_host(logMessage, instanceEnvironment, instanceName, fmi3Error, "logStatusError",
+    const host3 host = {logMessage, instanceEnvironment};
+    log_to_host(&host, instanceName, fmi3Error, "logStatusError",
                 "this FMU supports co-simulation only (fmi3InstantiateCoSimulation), not scheduled execution");
     return NULL;
 }
@@ -182,14 +192,10 @@ static int load(void)
                                (void**)&R.fmi3FreeInstance);
 }
 
-EXPORT fmi3Instance fmi3InstantiateCoSimulation(
-    fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath, fmi3Boolean visible,
-    fmi3Boolean loggingOn, fmi3Boolean eventModeUsed, fmi3Boolean earlyReturnAllowed,
-    const fmi3ValueReference requiredIntermediateVariables[], size_t nRequiredIntermediateVariables,
-    fmi3InstanceEnvironment instanceEnvironment, fmi3LogMessageCallback logMessage,
-    fmi3IntermediateUpdateCallback intermediateUpdate)
+EXPORT fmi3Instance fmi3InstantiateCoSimulation QFMU_INSTANTIATE_CO_SIMULATION_PARAMS
 {
-    if (!started(logMessage, instanceEnvironment, instanceName)) return NULL;
+    const host3 host = {logMessage, instanceEnvironment};
+    if (!qfmu_started(log_to_host, &host, instanceName)) return NULL;
     return qfmu_container_adopt(R.fmi3InstantiateCoSimulation(instanceName, instantiationToken, resourcePath,
                                                               visible, loggingOn, eventModeUsed, earlyReturnAllowed,
                                                               requiredIntermediateVariables,
@@ -239,13 +245,6 @@ static int load(void)
     return qfmu_slave_bind(qfmu_failure, sizeof qfmu_failure) ? 1 : -1;
 }
 
-/* What the record keeps of the host (the front end's part of it). */
-typedef struct {
-    fmi3LogMessageCallback log;
-    fmi3InstanceEnvironment env;
-} host3;
-#define HOST3(rec) ((const host3*)(rec)->host)
-
 /* cppfmu's Logger: a debug message only with debug logging on; then only the categories asked
  * for (all when none were); the category "" where pythonfmu3 has none. */
 static void library_log(qfmu_record* rec, int status, const char* category, const char* message, int debug)
@@ -253,7 +252,7 @@ static void library_log(qfmu_record* rec, int status, const char* category, cons
     if (debug && !rec->logging) return;
     const char* c = category ? category : "";
     if (!qfmu_category_passes(rec, c)) return;
-    log_to_host(HOST3(rec)->log, HOST3(rec)->env, rec->name, qfmu_status(status), c, message);
+    log_to_host(rec->host, rec->name, qfmu_status(status), c, message);
 }
 
 static void slave_log(void* context, int status, const char* category, const char* message, int debug)
@@ -271,23 +270,14 @@ static const qfmu_slave_names NAMES3 = {
     {"[setFloat64] PyObject_CallMethod", "[setInt32] PyObject_CallMethod", "[setInt64] PyObject_CallMethod",
      "[setUInt64] PyObject_CallMethod", "[setBoolean] PyObject_CallMethod", "[setString] PyObject_CallMethod"},
     1, QFMU_EXCEPTION_STATUS};
+static const qfmu_front FRONT3 = {"fmi3InstantiateCoSimulation", log_to_host, &NAMES3, slave_log};
 
-EXPORT fmi3Instance fmi3InstantiateCoSimulation(
-    fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath, fmi3Boolean visible,
-    fmi3Boolean loggingOn, fmi3Boolean eventModeUsed, fmi3Boolean earlyReturnAllowed,
-    const fmi3ValueReference requiredIntermediateVariables[], size_t nRequiredIntermediateVariables,
-    fmi3InstanceEnvironment instanceEnvironment, fmi3LogMessageCallback logMessage,
-    fmi3IntermediateUpdateCallback intermediateUpdate)
+EXPORT fmi3Instance fmi3InstantiateCoSimulation QFMU_INSTANTIATE_CO_SIMULATION_PARAMS
 {
     (void)earlyReturnAllowed; (void)requiredIntermediateVariables; (void)nRequiredIntermediateVariables;
     (void)intermediateUpdate;
-    if (!started(logMessage, instanceEnvironment, instanceName)) return NULL;
-    if (loggingOn) { /* which Python, and the search that found it (as the FMI 2.0 front end logs them) */
-        char searched[sizeof qfmu_failure];
-        log_to_host(logMessage, instanceEnvironment, instanceName, fmi3OK, "logAll", qfmu_python_info());
-        log_to_host(logMessage, instanceEnvironment, instanceName, fmi3OK, "logAll",
-                    qfmu_python_search(searched, sizeof searched));
-    }
+    const host3 host = {logMessage, instanceEnvironment};
+    if (!qfmu_started(log_to_host, &host, instanceName)) return NULL;
     char why[512], resources[QFMU_PATH_MAX];
     int ok = qfmu_token_ok("fmi3InstantiateCoSimulation", "instantiationToken", "instantiationToken",
                        instantiationToken, why, sizeof why);
@@ -303,34 +293,15 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation(
                  "own resources folder holds slavemodule.txt", resourcePath ? resourcePath : "(NULL)");
         ok = 0;
     }
-    if (!ok) {
-        log_to_host(logMessage, instanceEnvironment, instanceName, fmi3Error, "logStatusError", why);
-        return NULL;
-    }
-    const host3 host = {logMessage, instanceEnvironment};
-    qfmu_record* rec = qfmu_record_new(instanceName, &host, sizeof host, loggingOn);
-    if (!rec) {
-        log_to_host(logMessage, instanceEnvironment, instanceName, fmi3Error, "logStatusError",
-                    "fmi3InstantiateCoSimulation: out of memory");
-        return NULL;
-    }
-    int out_of_memory;
-    if (!qfmu_record_serve(rec, &NAMES3, resources, visible, slave_log, &out_of_memory)) {
-        if (out_of_memory)
-            log_to_host(logMessage, instanceEnvironment, instanceName, fmi3Error, "logStatusError",
-                        "fmi3InstantiateCoSimulation: out of memory");
-        return NULL;
-    }
-    return rec;
+    return qfmu_instantiate(&FRONT3, ok ? NULL : why, &host, sizeof host, instanceName, loggingOn, resources,
+                            visible);
 }
 
 EXPORT void fmi3FreeInstance(fmi3Instance instance) { qfmu_free_instance(instance); }
 
 QFMU_OWN_EXPORTS
 
-/* ---- the calls: each takes the instance for its length -------------------------------------- */
-#define TAKE(c, rec) qfmu_record* rec = (qfmu_record*)qfmu_take(c); if (!rec) return fmi3Error
-#define DONE(rec, r) do { fmi3Status r_ = qfmu_status(r); qfmu_give(rec); return r_; } while (0)
+/* ---- the calls: each takes the instance for its length (TAKE, DONE: registry.h) ---------------- */
 
 /* A refusal: logged (fmi3Error, logStatusError, through cppfmu's filter), nothing changed. */
 static fmi3Status refuse(qfmu_record* rec, const char* call, const char* fmt, ...) __attribute__((format(printf, 3, 4)));
@@ -460,10 +431,7 @@ EXPORT fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState* FMUState)
     NEED(rec, FMUState, "FMUState is NULL");
     NEED(rec, *FMUState == NULL || qfmu_reg_has_state(*FMUState, rec), "*FMUState is not a state of this instance");
     NEED(rec, rec->phase != QFMU_TERMINATED, "the instance is terminated (fmi3Reset it first)");
-    void* made = NULL;
-    int r = qfmu_slave_get_state(rec->slave, &made);
-    r = qfmu_state_made(rec, r, made, FMUState);
-    DONE(rec, r);
+    DONE(rec, qfmu_state_get(rec, FMUState));
 }
 
 EXPORT fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState)
@@ -480,9 +448,7 @@ EXPORT fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState* FMUState
     TAKE(instance, rec);
     NEED(rec, FMUState, "FMUState is NULL");
     if (*FMUState == NULL) DONE(rec, fmi3OK); /* nothing to free, as the standard says */
-    NEED(rec, qfmu_reg_remove_state(*FMUState, rec), "*FMUState is freed already, or not a state of this instance");
-    qfmu_slave_state_free(*FMUState);
-    *FMUState = NULL;
+    NEED(rec, qfmu_state_drop(rec, FMUState), "*FMUState is freed already, or not a state of this instance");
     DONE(rec, fmi3OK);
 }
 
@@ -510,10 +476,7 @@ EXPORT fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte 
     NEED(rec, QFMU_ARRAY(serializedState, size), "serializedState is NULL");
     NEED(rec, FMUState, "FMUState is NULL");
     NEED(rec, *FMUState == NULL || qfmu_reg_has_state(*FMUState, rec), "*FMUState is not a state of this instance");
-    void* made = NULL;
-    int r = qfmu_slave_deserialize(rec->slave, (const char*)serializedState, size, &made);
-    r = qfmu_state_made(rec, r, made, FMUState);
-    DONE(rec, r);
+    DONE(rec, qfmu_state_deserialize(rec, (const char*)serializedState, size, FMUState));
 }
 
 /* ---- what this FMU has not: fmi3Error and a message ------------------------------------------ */
@@ -616,8 +579,6 @@ static fmi3Status not_offered(fmi3Instance instance, const char* call, const cha
     EXPORT fmi3Status name params { qfmu_unused(0, QFMU_UNPACK args); return not_offered(instance, #name, why); }
 QFMU_NOT_OFFERED(QFMU_REFUSE)
 #undef QFMU_REFUSE
-#undef TAKE
-#undef DONE
 #undef NEED
 #endif
 

@@ -261,6 +261,33 @@ static inline int qfmu_state_made(qfmu_record* rec, int r, void* made, void** sl
     return 0;
 }
 
+/* fmiXGetFMUState and fmiXDeserializeFMUState, once the front end checked their arguments (*slot
+ * NULL or a state of rec): the slave's state, or the one of the size bytes, made and put in
+ * *slot as qfmu_state_made puts it; the status. */
+static inline int qfmu_state_get(qfmu_record* rec, void** slot)
+{
+    void* made = NULL;
+    int r = qfmu_slave_get_state(rec->slave, &made);
+    return qfmu_state_made(rec, r, made, slot);
+}
+
+static inline int qfmu_state_deserialize(qfmu_record* rec, const char* bytes, size_t size, void** slot)
+{
+    void* made = NULL;
+    int r = qfmu_slave_deserialize(rec->slave, bytes, size, &made);
+    return qfmu_state_made(rec, r, made, slot);
+}
+
+/* fmiXFreeFMUState of a state *slot (not NULL): 1 when it was rec's (then it is freed and *slot
+ * NULL), 0 when it is freed already or not a state of rec. */
+static inline int qfmu_state_drop(qfmu_record* rec, void** slot)
+{
+    if (!qfmu_reg_remove_state(*slot, rec)) return 0;
+    qfmu_slave_state_free(*slot);
+    *slot = NULL;
+    return 1;
+}
+
 /* The library logger's settings, as fmiXSetDebugLogging gives them; 0 when out of memory (then
  * nothing is changed: the filter stays what it was). */
 static inline int qfmu_set_categories(qfmu_record* rec, int on, size_t n, const char* const* cat)
@@ -385,13 +412,66 @@ static inline int qfmu_loaded(void)
     return ok;
 }
 
-/* "Python search: ..." (how the Python in use was found), which both front ends log at
- * instantiation with logging on, after qfmu_python_info(). */
-static inline const char* qfmu_python_search(char* buf, size_t n)
+/* ---- the instantiation, the same in both front ends -------------------------------------------
+ * A front end writes to its host's logger through its qfmu_host_log: host is what it keeps of
+ * the host's callbacks (a record's host, or the host's own before there is a record), status an
+ * FMI status (QFMU_OK, QFMU_ERROR: the same numbers in FMI 2.0 and 3.0), message plain text. */
+#define QFMU_OK 0
+#define QFMU_ERROR 3
+typedef void (*qfmu_host_log)(const void* host, const char* instance, int status, const char* category,
+                              const char* message);
+
+/* The front end started (qfmu_loaded), or 0 with the reason logged to the host's logger. */
+static inline int qfmu_started(qfmu_host_log log, const void* host, const char* instance)
 {
-    snprintf(buf, n, "Python search: %s", qfmu_python_trace());
-    return buf;
+    if (qfmu_loaded()) return 1;
+    log(host, instance, QFMU_ERROR, "logStatusError", qfmu_failure);
+    return 0;
 }
+
+/* What a front end's instantiation serves its instances with: the call's name for its messages
+ * ("fmi2Instantiate"), its logger, its library's names (pyslave.h) and the slave's logger. */
+typedef struct {
+    const char* call;
+    qfmu_host_log log;
+    const qfmu_slave_names* names;
+    qfmu_slave_logger slave_log;
+} qfmu_front;
+
+/* An instantiation the front end's own checks passed (why NULL) or refused (why: the message):
+ * with logging on, which Python is used and how it was found, logged first (logAll; a refusal
+ * comes after them); then the record of the instance, keeping host_size bytes of host (host
+ * may be NULL: zeros), its Python slave made from resources and registered.  The record, or
+ * NULL after one message (the refusal, out of memory, or the slave's own reason). */
+static inline qfmu_record* qfmu_instantiate(const qfmu_front* front, const char* why, const void* host,
+                                            size_t host_size, const char* name, int logging,
+                                            const char* resources, int visible)
+{
+    if (logging) {
+        char searched[sizeof qfmu_failure];
+        snprintf(searched, sizeof searched, "Python search: %s", qfmu_python_trace());
+        front->log(host, name, QFMU_OK, "logAll", qfmu_python_info());
+        front->log(host, name, QFMU_OK, "logAll", searched);
+    }
+    if (why) {
+        front->log(host, name, QFMU_ERROR, "logStatusError", why);
+        return NULL;
+    }
+    char out_of_memory_text[128];
+    snprintf(out_of_memory_text, sizeof out_of_memory_text, "%s: out of memory", front->call);
+    qfmu_record* rec = qfmu_record_new(name, host, host_size, logging);
+    int out_of_memory = 1;
+    if (rec && qfmu_record_serve(rec, front->names, resources, visible, front->slave_log, &out_of_memory))
+        return rec;
+    if (out_of_memory) front->log(host, name, QFMU_ERROR, "logStatusError", out_of_memory_text);
+    return NULL;
+}
+
+/* The front ends' frame of a call on an instance (the component FMUs'): TAKE holds c for the
+ * call as rec (an instance not live is refused with Error), DONE gives it back and returns r as
+ * the front end's status (its qfmu_status). */
+#define TAKE(c, rec) qfmu_record* rec = (qfmu_record*)qfmu_take(c); if (!rec) return qfmu_status(QFMU_ERROR)
+#define DONE(rec, r) do { int r_ = (r); qfmu_give(rec); return qfmu_status(r_); } while (0)
 
 /* What both front ends export beside FMI: qfmuProbe, for a container in front of this FMU (or
  * of this container) (qfmu_probe_inner): can it start?  1, or 0 with the message its
