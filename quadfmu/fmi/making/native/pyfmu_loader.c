@@ -77,6 +77,8 @@ typedef struct {
     void (*stepFinished)(fmi2ComponentEnvironment, fmi2Status);
     fmi2ComponentEnvironment componentEnvironment;
 } fmi2CallbackFunctions;
+typedef fmi2Component fmi2InstantiateTYPE(fmi2String, fmi2Type, fmi2String, fmi2String, const fmi2CallbackFunctions*,
+                                          fmi2Boolean, fmi2Boolean);
 
 
 
@@ -120,12 +122,8 @@ static void log_to_host(const void* host, fmi2String instance, int s, const char
     X(fmi2SetInteger, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]), (c, vr, n, v)) \
     X(fmi2SetBoolean, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]), (c, vr, n, v)) \
     X(fmi2SetString, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]), (c, vr, n, v)) \
-    X(fmi2GetFMUstate, (fmi2Component c, fmi2FMUstate* s), (c, s)) \
-    X(fmi2SetFMUstate, (fmi2Component c, fmi2FMUstate s), (c, s)) \
-    X(fmi2FreeFMUstate, (fmi2Component c, fmi2FMUstate* s), (c, s)) \
-    X(fmi2SerializedFMUstateSize, (fmi2Component c, fmi2FMUstate s, size_t* n), (c, s, n)) \
-    X(fmi2SerializeFMUstate, (fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n), (c, s, b, n)) \
-    X(fmi2DeSerializeFMUstate, (fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate* s), (c, b, n, s)) \
+    QFMU_STATE_ROWS(X, fmi2GetFMUstate, fmi2SetFMUstate, fmi2FreeFMUstate, fmi2SerializedFMUstateSize, \
+                    fmi2SerializeFMUstate, fmi2DeSerializeFMUstate, c, fmi2Component, fmi2FMUstate, fmi2Byte) \
     X(fmi2GetDirectionalDerivative, (fmi2Component c, const fmi2ValueReference u[], size_t nu, const fmi2ValueReference k[], size_t nk, const fmi2Real dk[], fmi2Real du[]), (c, u, nu, k, nk, dk, du)) \
     X(fmi2SetRealInputDerivatives, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[], const fmi2Real v[]), (c, vr, n, o, v)) \
     X(fmi2GetRealOutputDerivatives, (fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer o[], fmi2Real v[]), (c, vr, n, o, v)) \
@@ -137,45 +135,20 @@ static void log_to_host(const void* host, fmi2String instance, int s, const char
     X(fmi2GetBooleanStatus, (fmi2Component c, const fmi2StatusKind k, fmi2Boolean* v), (c, k, v)) \
     X(fmi2GetStringStatus, (fmi2Component c, const fmi2StatusKind k, fmi2String* v), (c, k, v))
 
-static struct {
-#define QFMU_FIELD(name, params, args) fmi2Status(*name) params;
-    QFMU_FORWARDED(QFMU_FIELD)
-#undef QFMU_FIELD
-    fmi2Component (*fmi2Instantiate)(fmi2String, fmi2Type, fmi2String, fmi2String, const fmi2CallbackFunctions*,
-                                     fmi2Boolean, fmi2Boolean);
-    void (*fmi2FreeInstance)(fmi2Component);
-} R; /* the runtime's functions */
-
-static int load(void)
-{
-    void* h = qfmu_container_runtime(QFMU_CONTAINER_PLATFORM2);
-    if (!h) return -1;
-#define QFMU_BIND(name, params, args) *(void**)(&R.name) = qfmu_lib_symbol(h, #name);
-    QFMU_FORWARDED(QFMU_BIND)
-#undef QFMU_BIND
-    return qfmu_container_bind(h, "fmi2Instantiate", (void**)&R.fmi2Instantiate, "fmi2FreeInstance",
-                               (void**)&R.fmi2FreeInstance);
-}
+QFMU_CONTAINER_FRONT(QFMU_FORWARDED, QFMU_CONTAINER_PLATFORM2, fmi2Instantiate, fmi2FreeInstance)
 
 EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                                      fmi2String fmuResourceLocation, const fmi2CallbackFunctions* functions,
                                      fmi2Boolean visible, fmi2Boolean loggingOn)
 {
     if (!qfmu_started(log_to_host, functions, instanceName)) return NULL;
-    return qfmu_container_adopt(R.fmi2Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions,
-                                                  visible, loggingOn), R.fmi2FreeInstance);
+    return qfmu_container_adopt(((fmi2InstantiateTYPE*)qfmu_runtime_instantiate)(
+        instanceName, fmuType, fmuGUID, fmuResourceLocation, functions, visible, loggingOn));
 }
-
-EXPORT void fmi2FreeInstance(fmi2Component c)
-{
-    if (qfmu_take_to_free(c)) R.fmi2FreeInstance(c);
-}
-
-QFMU_CONTAINER_OWN_EXPORTS
 
 #define QFMU_FORWARD(name, params, args) \
-    EXPORT fmi2Status name params { if (!qfmu_take(c)) return fmi2Error; fmi2Status r_ = R.name args; \
-                                    qfmu_give(c); return r_; }
+    EXPORT fmi2Status name params { if (!qfmu_take(c)) return fmi2Error; \
+                                    fmi2Status r_ = ((fmi2Status(*) params)R.name) args; qfmu_give(c); return r_; }
 QFMU_FORWARDED(QFMU_FORWARD)
 #undef QFMU_FORWARD
 

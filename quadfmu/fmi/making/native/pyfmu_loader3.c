@@ -160,12 +160,8 @@ EXPORT fmi3Instance fmi3InstantiateScheduledExecution(
     X(fmi3EnterStepMode, (fmi3Instance instance), (instance)) \
     X(fmi3GetOutputDerivatives, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, const fmi3Int32 orders[], fmi3Float64 values[], size_t nValues), (instance, valueReferences, nValueReferences, orders, values, nValues)) \
     X(fmi3ActivateModelPartition, (fmi3Instance instance, fmi3ValueReference clockReference, fmi3Float64 activationTime), (instance, clockReference, activationTime)) \
-    X(fmi3GetFMUState, (fmi3Instance instance, fmi3FMUState* FMUState), (instance, FMUState)) \
-    X(fmi3SetFMUState, (fmi3Instance instance, fmi3FMUState FMUState), (instance, FMUState)) \
-    X(fmi3FreeFMUState, (fmi3Instance instance, fmi3FMUState* FMUState), (instance, FMUState)) \
-    X(fmi3SerializedFMUStateSize, (fmi3Instance instance, fmi3FMUState FMUState, size_t* size), (instance, FMUState, size)) \
-    X(fmi3SerializeFMUState, (fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size), (instance, FMUState, serializedState, size)) \
-    X(fmi3DeserializeFMUState, (fmi3Instance instance, const fmi3Byte serializedState[], size_t size, fmi3FMUState* FMUState), (instance, serializedState, size, FMUState)) \
+    QFMU_STATE_ROWS(X, fmi3GetFMUState, fmi3SetFMUState, fmi3FreeFMUState, fmi3SerializedFMUStateSize, \
+                    fmi3SerializeFMUState, fmi3DeserializeFMUState, instance, fmi3Instance, fmi3FMUState, fmi3Byte) \
     X(fmi3SetDebugLogging, (fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories, const fmi3String categories[]), (instance, loggingOn, nCategories, categories)) \
     X(fmi3Reset, (fmi3Instance instance), (instance)) \
     X(fmi3GetFloat64, (fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, fmi3Float64 values[], size_t nValues), (instance, valueReferences, nValueReferences, values, nValues)) \
@@ -173,47 +169,21 @@ EXPORT fmi3Instance fmi3InstantiateScheduledExecution(
     X(fmi3EnterInitializationMode, (fmi3Instance instance, fmi3Boolean toleranceDefined, fmi3Float64 tolerance, fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime), (instance, toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime)) \
     X(fmi3DoStep, (fmi3Instance instance, fmi3Float64 currentCommunicationPoint, fmi3Float64 communicationStepSize, fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean* eventHandlingNeeded, fmi3Boolean* terminateSimulation, fmi3Boolean* earlyReturn, fmi3Float64* lastSuccessfulTime), (instance, currentCommunicationPoint, communicationStepSize, noSetFMUStatePriorToCurrentPoint, eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime))
 
-static struct {
-#define QFMU_FIELD(name, params, args) fmi3Status(*name) params;
-    QFMU_FORWARDED3(QFMU_FIELD)
-#undef QFMU_FIELD
-    fmi3InstantiateCoSimulationTYPE* fmi3InstantiateCoSimulation;
-    fmi3FreeInstanceTYPE* fmi3FreeInstance;
-} R; /* the runtime's functions */
-
-static int load(void)
-{
-    void* h = qfmu_container_runtime(QFMU_CONTAINER_PLATFORM3);
-    if (!h) return -1;
-#define QFMU_BIND(name, params, args) *(void**)(&R.name) = qfmu_lib_symbol(h, #name);
-    QFMU_FORWARDED3(QFMU_BIND)
-#undef QFMU_BIND
-    return qfmu_container_bind(h, "fmi3InstantiateCoSimulation", (void**)&R.fmi3InstantiateCoSimulation, "fmi3FreeInstance",
-                               (void**)&R.fmi3FreeInstance);
-}
+QFMU_CONTAINER_FRONT(QFMU_FORWARDED3, QFMU_CONTAINER_PLATFORM3, fmi3InstantiateCoSimulation, fmi3FreeInstance)
 
 EXPORT fmi3Instance fmi3InstantiateCoSimulation QFMU_INSTANTIATE_CO_SIMULATION_PARAMS
 {
     const host3 host = {logMessage, instanceEnvironment};
     if (!qfmu_started(log_to_host, &host, instanceName)) return NULL;
-    return qfmu_container_adopt(R.fmi3InstantiateCoSimulation(instanceName, instantiationToken, resourcePath,
-                                                              visible, loggingOn, eventModeUsed, earlyReturnAllowed,
-                                                              requiredIntermediateVariables,
-                                                              nRequiredIntermediateVariables, instanceEnvironment,
-                                                              logMessage, intermediateUpdate),
-                                R.fmi3FreeInstance);
+    return qfmu_container_adopt(((fmi3InstantiateCoSimulationTYPE*)qfmu_runtime_instantiate)(
+        instanceName, instantiationToken, resourcePath, visible, loggingOn, eventModeUsed, earlyReturnAllowed,
+        requiredIntermediateVariables, nRequiredIntermediateVariables, instanceEnvironment, logMessage,
+        intermediateUpdate));
 }
-
-EXPORT void fmi3FreeInstance(fmi3Instance instance)
-{
-    if (qfmu_take_to_free(instance)) R.fmi3FreeInstance(instance);
-}
-
-QFMU_CONTAINER_OWN_EXPORTS
 
 #define QFMU_FORWARD(name, params, args) \
     EXPORT fmi3Status name params { if (!R.name || !qfmu_take(instance)) return fmi3Error; \
-                                    fmi3Status r_ = R.name args; qfmu_give(instance); return r_; }
+                                    fmi3Status r_ = ((fmi3Status(*) params)R.name) args; qfmu_give(instance); return r_; }
 QFMU_FORWARDED3(QFMU_FORWARD)
 #undef QFMU_FORWARD
 

@@ -497,14 +497,18 @@ static inline void* qfmu_container_runtime(const char* folder, const char* suffi
     return qfmu_open_here(QFMU_CONTAINER_RUNTIME, "FMPy's container runtime", qfmu_failure, sizeof qfmu_failure);
 }
 
-/* The runtime's instantiate and free functions bound (their addresses in *inst and *free_fn):
- * 1, or -1 with the reason in qfmu_failure when it lacks either. */
-static inline int qfmu_container_bind(void* h, const char* instantiate, void** inst, const char* free_name,
-                                      void** free_fn)
+/* The runtime's instantiate and free: the instantiate called as the front end's type
+ * (fmi2InstantiateTYPE, fmi3InstantiateCoSimulationTYPE), the free as it is. */
+static void* qfmu_runtime_instantiate = NULL;
+static void (*qfmu_runtime_free)(void*) = NULL;
+
+/* The runtime's instantiate and free bound: 1, or -1 with the reason in qfmu_failure when it
+ * lacks either. */
+static inline int qfmu_container_bind(void* h, const char* instantiate, const char* free_name)
 {
-    *inst = qfmu_lib_symbol(h, instantiate);
-    *free_fn = qfmu_lib_symbol(h, free_name);
-    if (*inst && *free_fn) return 1;
+    qfmu_runtime_instantiate = qfmu_lib_symbol(h, instantiate);
+    *(void**)&qfmu_runtime_free = qfmu_lib_symbol(h, free_name);
+    if (qfmu_runtime_instantiate && qfmu_runtime_free) return 1;
     snprintf(qfmu_failure, sizeof qfmu_failure, "FMPy's container runtime %s does not export %s/%s",
              QFMU_CONTAINER_RUNTIME, instantiate, free_name);
     return -1;
@@ -512,10 +516,10 @@ static inline int qfmu_container_bind(void* h, const char* instantiate, void** i
 
 /* The runtime's new instance c registered (freed again with its free when the registry cannot
  * grow): c, or NULL. */
-static inline void* qfmu_container_adopt(void* c, void (*free_instance)(void*))
+static inline void* qfmu_container_adopt(void* c)
 {
     if (c && !qfmu_reg_add(c, NULL)) {
-        free_instance(c);
+        qfmu_runtime_free(c);
         return NULL;
     }
     return c;
@@ -526,6 +530,44 @@ static inline void* qfmu_container_adopt(void* c, void (*free_instance)(void*))
 #define QFMU_CONTAINER_OWN_EXPORTS                                                                  \
     QFMU_EXPORT int qfmuDirectCalls(void* c) { (void)c; return 0; }                                 \
     QFMU_EXPORT unsigned long qfmuThreadStates(void) { return 0; }
+
+/* The six FMU state functions, the one family of calls both standards have with the same
+ * parameters, as rows X(name, params, args) of a container front end's table of calls forwarded:
+ * their names in the front end's standard (get, set, free, serialized size, serialize,
+ * deserialize), the instance parameter's name (the one the front end's forwarder takes) and the
+ * instance's, the state's and a byte's types. */
+#define QFMU_STATE_ROWS(X, get, set, free_state, size, serialize, deserialize, c, I, S, B)          \
+    X(get, (I c, S* state), (c, state))                                                             \
+    X(set, (I c, S state), (c, state))                                                              \
+    X(free_state, (I c, S* state), (c, state))                                                      \
+    X(size, (I c, S state, size_t* n), (c, state, n))                                               \
+    X(serialize, (I c, S state, B bytes[], size_t n), (c, state, bytes, n))                         \
+    X(deserialize, (I c, const B bytes[], size_t n, S* state), (c, bytes, n, state))
+
+/* A container front end's runtime and what it does the same in both: R, the runtime's functions
+ * of each row X(name, params, args) of the front end's table of calls forwarded (each called as
+ * its own type, status (*) params), bound by load() -- the runtime of platform opened once the
+ * inner FMUs passed their check (qfmu_container_runtime), the table's functions looked up (one
+ * it lacks stays NULL), its instantiate and free, which it must have (qfmu_container_bind) --
+ * and the exports free_instance (the instance taken out of the registry once no call is in
+ * flight, then freed by the runtime) and the container's own (QFMU_CONTAINER_OWN_EXPORTS). */
+#define QFMU_RUNTIME_FIELD(name, params, args) void* name;
+#define QFMU_RUNTIME_BIND(name, params, args) R.name = qfmu_lib_symbol(h, #name);
+#define QFMU_CONTAINER_FRONT(TABLE, platform, instantiate, free_instance)                          \
+    static struct { TABLE(QFMU_RUNTIME_FIELD) } R;                                                  \
+    static int load(void)                                                                           \
+    {                                                                                               \
+        void* h = qfmu_container_runtime(platform);                                                 \
+        if (!h) return -1;                                                                          \
+        TABLE(QFMU_RUNTIME_BIND)                                                                    \
+        return qfmu_container_bind(h, #instantiate, #free_instance);                                \
+    }                                                                                               \
+    QFMU_EXPORT void free_instance(void* c)                                                         \
+    {                                                                                               \
+        if (qfmu_take_to_free(c)) qfmu_runtime_free(c);                                             \
+    }                                                                                               \
+    QFMU_CONTAINER_OWN_EXPORTS
+
 #endif
 
 #endif
