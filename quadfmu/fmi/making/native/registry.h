@@ -2,10 +2,13 @@
  * registry.h -- the native loader's core, shared by both front ends (pyfmu_loader.c, FMI 2.0;
  * pyfmu_loader3.c, FMI 3.0), which include it after their types: the registry of live
  * instances and their FMU states, the atomic take that holds an instance for the length of a
- * call, the phases every call is checked against, the record of an instance (its Python
- * slave, its logger's settings, the last step), the start done once (qfmu_loaded over each
- * front end's load()), the exports beside FMI that both have, and the containers' runtime
- * opened, bound and its instances registered.  Nothing here knows FMI's types.
+ * call (TAKE, DONE), the phases every call is checked against, the record of an instance (its
+ * Python slave, its logger's settings, the last step), its FMU states made and dropped, the
+ * start done once (qfmu_loaded over each front end's load()), the instantiation once a front
+ * end's own checks are done (qfmu_instantiate, over the front end's logger and names), the
+ * exports beside FMI that both have, and the containers' runtime opened, bound and its
+ * instances registered, with what both container front ends do alike (QFMU_CONTAINER_FRONT,
+ * QFMU_STATE_ROWS).  Nothing here knows FMI's types.
  *
  * Every exported call on an instance is:  if (!qfmu_take(c)) refuse; ...; qfmu_give(c).
  * qfmu_take answers NULL for an instance the loader did not hand out or has freed, and for one
