@@ -183,7 +183,8 @@ EXPORT fmi3Instance fmi3InstantiateCoSimulation QFMU_INSTANTIATE_CO_SIMULATION_P
 
 #define QFMU_FORWARD(name, params, args) \
     EXPORT fmi3Status name params { if (!R.name || !qfmu_take(instance)) return fmi3Error; \
-                                    fmi3Status r_ = ((fmi3Status(*) params)R.name) args; qfmu_give(instance); return r_; }
+                                    fmi3Status r_ = ((fmi3Status(*) params)R.name) args; \
+                                    qfmu_give(instance); return r_; }
 QFMU_FORWARDED3(QFMU_FORWARD)
 #undef QFMU_FORWARD
 
