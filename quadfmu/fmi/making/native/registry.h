@@ -2,10 +2,13 @@
  * registry.h -- the native loader's core, shared by both front ends (pyfmu_loader.c, FMI 2.0;
  * pyfmu_loader3.c, FMI 3.0), which include it after their types: the registry of live
  * instances and their FMU states, the atomic take that holds an instance for the length of a
- * call, the phases every call is checked against, the record of an instance (its Python
- * slave, its logger's settings, the last step), the start done once (qfmu_loaded over each
- * front end's load()), the exports beside FMI that both have, and the containers' runtime
- * opened, bound and its instances registered.  Nothing here knows FMI's types.
+ * call (TAKE, DONE), the phases every call is checked against, the record of an instance (its
+ * Python slave, its logger's settings, the last step), its FMU states made and dropped, the
+ * start done once (qfmu_loaded over each front end's load()), the instantiation once a front
+ * end's own checks are done (qfmu_instantiate, over the front end's logger and names), the
+ * exports beside FMI that both have, and the containers' runtime opened, bound and its
+ * instances registered, with what both container front ends do alike (QFMU_CONTAINER_FRONT,
+ * QFMU_STATE_ROWS).  Nothing here knows FMI's types.
  *
  * Every exported call on an instance is:  if (!qfmu_take(c)) refuse; ...; qfmu_give(c).
  * qfmu_take answers NULL for an instance the loader did not hand out or has freed, and for one
@@ -261,6 +264,33 @@ static inline int qfmu_state_made(qfmu_record* rec, int r, void* made, void** sl
     return 0;
 }
 
+/* fmiXGetFMUState and fmiXDeserializeFMUState, once the front end checked their arguments (*slot
+ * NULL or a state of rec): the slave's state, or the one of the size bytes, made and put in
+ * *slot as qfmu_state_made puts it; the status. */
+static inline int qfmu_state_get(qfmu_record* rec, void** slot)
+{
+    void* made = NULL;
+    int r = qfmu_slave_get_state(rec->slave, &made);
+    return qfmu_state_made(rec, r, made, slot);
+}
+
+static inline int qfmu_state_deserialize(qfmu_record* rec, const char* bytes, size_t size, void** slot)
+{
+    void* made = NULL;
+    int r = qfmu_slave_deserialize(rec->slave, bytes, size, &made);
+    return qfmu_state_made(rec, r, made, slot);
+}
+
+/* fmiXFreeFMUState of a state *slot (not NULL): 1 when it was rec's (then it is freed and *slot
+ * NULL), 0 when it is freed already or not a state of rec. */
+static inline int qfmu_state_drop(qfmu_record* rec, void** slot)
+{
+    if (!qfmu_reg_remove_state(*slot, rec)) return 0;
+    qfmu_slave_state_free(*slot);
+    *slot = NULL;
+    return 1;
+}
+
 /* The library logger's settings, as fmiXSetDebugLogging gives them; 0 when out of memory (then
  * nothing is changed: the filter stays what it was). */
 static inline int qfmu_set_categories(qfmu_record* rec, int on, size_t n, const char* const* cat)
@@ -385,13 +415,66 @@ static inline int qfmu_loaded(void)
     return ok;
 }
 
-/* "Python search: ..." (how the Python in use was found), which both front ends log at
- * instantiation with logging on, after qfmu_python_info(). */
-static inline const char* qfmu_python_search(char* buf, size_t n)
+/* ---- the instantiation, the same in both front ends -------------------------------------------
+ * A front end writes to its host's logger through its qfmu_host_log: host is what it keeps of
+ * the host's callbacks (a record's host, or the host's own before there is a record), status an
+ * FMI status (QFMU_OK, QFMU_ERROR: the same numbers in FMI 2.0 and 3.0), message plain text. */
+#define QFMU_OK 0
+#define QFMU_ERROR 3
+typedef void (*qfmu_host_log)(const void* host, const char* instance, int status, const char* category,
+                              const char* message);
+
+/* The front end started (qfmu_loaded), or 0 with the reason logged to the host's logger. */
+static inline int qfmu_started(qfmu_host_log log, const void* host, const char* instance)
 {
-    snprintf(buf, n, "Python search: %s", qfmu_python_trace());
-    return buf;
+    if (qfmu_loaded()) return 1;
+    log(host, instance, QFMU_ERROR, "logStatusError", qfmu_failure);
+    return 0;
 }
+
+/* What a front end's instantiation serves its instances with: the call's name for its messages
+ * ("fmi2Instantiate"), its logger, its library's names (pyslave.h) and the slave's logger. */
+typedef struct {
+    const char* call;
+    qfmu_host_log log;
+    const qfmu_slave_names* names;
+    qfmu_slave_logger slave_log;
+} qfmu_front;
+
+/* An instantiation the front end's own checks passed (why NULL) or refused (why: the message):
+ * with logging on, which Python is used and how it was found, logged first (logAll; a refusal
+ * comes after them); then the record of the instance, keeping host_size bytes of host (host
+ * may be NULL: zeros), its Python slave made from resources and registered.  The record, or
+ * NULL after one message (the refusal, out of memory, or the slave's own reason). */
+static inline qfmu_record* qfmu_instantiate(const qfmu_front* front, const char* why, const void* host,
+                                            size_t host_size, const char* name, int logging,
+                                            const char* resources, int visible)
+{
+    if (logging) {
+        char searched[sizeof qfmu_failure];
+        snprintf(searched, sizeof searched, "Python search: %s", qfmu_python_trace());
+        front->log(host, name, QFMU_OK, "logAll", qfmu_python_info());
+        front->log(host, name, QFMU_OK, "logAll", searched);
+    }
+    if (why) {
+        front->log(host, name, QFMU_ERROR, "logStatusError", why);
+        return NULL;
+    }
+    char out_of_memory_text[128];
+    snprintf(out_of_memory_text, sizeof out_of_memory_text, "%s: out of memory", front->call);
+    qfmu_record* rec = qfmu_record_new(name, host, host_size, logging);
+    int out_of_memory = 1;
+    if (rec && qfmu_record_serve(rec, front->names, resources, visible, front->slave_log, &out_of_memory))
+        return rec;
+    if (out_of_memory) front->log(host, name, QFMU_ERROR, "logStatusError", out_of_memory_text);
+    return NULL;
+}
+
+/* The front ends' frame of a call on an instance (the component FMUs'): TAKE holds c for the
+ * call as rec (an instance not live is refused with Error), DONE gives it back and returns r as
+ * the front end's status (its qfmu_status). */
+#define TAKE(c, rec) qfmu_record* rec = (qfmu_record*)qfmu_take(c); if (!rec) return qfmu_status(QFMU_ERROR)
+#define DONE(rec, r) do { int r_ = (r); qfmu_give(rec); return qfmu_status(r_); } while (0)
 
 /* What both front ends export beside FMI: qfmuProbe, for a container in front of this FMU (or
  * of this container) (qfmu_probe_inner): can it start?  1, or 0 with the message its
@@ -417,14 +500,18 @@ static inline void* qfmu_container_runtime(const char* folder, const char* suffi
     return qfmu_open_here(QFMU_CONTAINER_RUNTIME, "FMPy's container runtime", qfmu_failure, sizeof qfmu_failure);
 }
 
-/* The runtime's instantiate and free functions bound (their addresses in *inst and *free_fn):
- * 1, or -1 with the reason in qfmu_failure when it lacks either. */
-static inline int qfmu_container_bind(void* h, const char* instantiate, void** inst, const char* free_name,
-                                      void** free_fn)
+/* The runtime's instantiate and free: the instantiate called as the front end's type
+ * (fmi2InstantiateTYPE, fmi3InstantiateCoSimulationTYPE), the free as it is. */
+static void* qfmu_runtime_instantiate = NULL;
+static void (*qfmu_runtime_free)(void*) = NULL;
+
+/* The runtime's instantiate and free bound: 1, or -1 with the reason in qfmu_failure when it
+ * lacks either. */
+static inline int qfmu_container_bind(void* h, const char* instantiate, const char* free_name)
 {
-    *inst = qfmu_lib_symbol(h, instantiate);
-    *free_fn = qfmu_lib_symbol(h, free_name);
-    if (*inst && *free_fn) return 1;
+    qfmu_runtime_instantiate = qfmu_lib_symbol(h, instantiate);
+    *(void**)&qfmu_runtime_free = qfmu_lib_symbol(h, free_name);
+    if (qfmu_runtime_instantiate && qfmu_runtime_free) return 1;
     snprintf(qfmu_failure, sizeof qfmu_failure, "FMPy's container runtime %s does not export %s/%s",
              QFMU_CONTAINER_RUNTIME, instantiate, free_name);
     return -1;
@@ -432,10 +519,10 @@ static inline int qfmu_container_bind(void* h, const char* instantiate, void** i
 
 /* The runtime's new instance c registered (freed again with its free when the registry cannot
  * grow): c, or NULL. */
-static inline void* qfmu_container_adopt(void* c, void (*free_instance)(void*))
+static inline void* qfmu_container_adopt(void* c)
 {
     if (c && !qfmu_reg_add(c, NULL)) {
-        free_instance(c);
+        qfmu_runtime_free(c);
         return NULL;
     }
     return c;
@@ -446,6 +533,44 @@ static inline void* qfmu_container_adopt(void* c, void (*free_instance)(void*))
 #define QFMU_CONTAINER_OWN_EXPORTS                                                                  \
     QFMU_EXPORT int qfmuDirectCalls(void* c) { (void)c; return 0; }                                 \
     QFMU_EXPORT unsigned long qfmuThreadStates(void) { return 0; }
+
+/* The six FMU state functions, the one family of calls both standards have with the same
+ * parameters, as rows X(name, params, args) of a container front end's table of calls forwarded:
+ * their names in the front end's standard (get, set, free, serialized size, serialize,
+ * deserialize), the instance parameter's name (the one the front end's forwarder takes) and the
+ * instance's, the state's and a byte's types. */
+#define QFMU_STATE_ROWS(X, get, set, free_state, size, serialize, deserialize, c, I, S, B)          \
+    X(get, (I c, S* state), (c, state))                                                             \
+    X(set, (I c, S state), (c, state))                                                              \
+    X(free_state, (I c, S* state), (c, state))                                                      \
+    X(size, (I c, S state, size_t* n), (c, state, n))                                               \
+    X(serialize, (I c, S state, B bytes[], size_t n), (c, state, bytes, n))                         \
+    X(deserialize, (I c, const B bytes[], size_t n, S* state), (c, bytes, n, state))
+
+/* A container front end's runtime and what it does the same in both: R, the runtime's functions
+ * of each row X(name, params, args) of the front end's table of calls forwarded (each called as
+ * its own type, status (*) params), bound by load() -- the runtime of platform opened once the
+ * inner FMUs passed their check (qfmu_container_runtime), the table's functions looked up (one
+ * it lacks stays NULL), its instantiate and free, which it must have (qfmu_container_bind) --
+ * and the exports free_instance (the instance taken out of the registry once no call is in
+ * flight, then freed by the runtime) and the container's own (QFMU_CONTAINER_OWN_EXPORTS). */
+#define QFMU_RUNTIME_FIELD(name, params, args) void* name;
+#define QFMU_RUNTIME_BIND(name, params, args) R.name = qfmu_lib_symbol(h, #name);
+#define QFMU_CONTAINER_FRONT(TABLE, platform, instantiate, free_instance)                          \
+    static struct { TABLE(QFMU_RUNTIME_FIELD) } R;                                                  \
+    static int load(void)                                                                           \
+    {                                                                                               \
+        void* h = qfmu_container_runtime(platform);                                                 \
+        if (!h) return -1;                                                                          \
+        TABLE(QFMU_RUNTIME_BIND)                                                                    \
+        return qfmu_container_bind(h, #instantiate, #free_instance);                                \
+    }                                                                                               \
+    QFMU_EXPORT void free_instance(void* c)                                                         \
+    {                                                                                               \
+        if (qfmu_take_to_free(c)) qfmu_runtime_free(c);                                             \
+    }                                                                                               \
+    QFMU_CONTAINER_OWN_EXPORTS
+
 #endif
 
 #endif
