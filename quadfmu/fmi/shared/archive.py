@@ -172,17 +172,19 @@ def extract_all(zf: zipfile.ZipFile, dest: Path, where: str,
     dest = Path(dest)
     created = not dest.exists()
     dest.mkdir(parents=True, exist_ok=True)
+    made = {dest}  # the folders made so far: one mkdir per folder, not one per member
     try:
         for info in zf.infolist():
             if not include(info.filename):
                 continue
             rel = _safe_name(info.filename, where)
             target = dest.joinpath(*rel.parts)
-            if info.is_dir():
-                target.mkdir(parents=True, exist_ok=True)
-                continue
-            target.parent.mkdir(parents=True, exist_ok=True)
-            _extract(zf, info, target, where)
+            folder = target if info.is_dir() else target.parent
+            if folder not in made:
+                folder.mkdir(parents=True, exist_ok=True)
+                made.add(folder)
+            if not info.is_dir():
+                _extract(zf, info, target, where)
     except BaseException:
         if created:
             shutil.rmtree(dest, ignore_errors=True)
