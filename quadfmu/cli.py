@@ -203,9 +203,9 @@ BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")
 def one_blas_thread() -> None:
     """``quadfmu simulate`` as a process of its own does no linear algebra (the models are plain
     Python; numpy comes with FMPy and writes large results), yet the OpenBLAS that numpy loads
-    starts a thread for each processor, which costs the command a tenth of a short run's time
-    on a busy machine (docs/performance.md, "The command's start"). One thread, unless the user
-    chose a number or numpy is loaded already."""
+    starts a thread for each processor when it loads, which costs a short run time
+    (docs/performance.md, "The command's start"). One thread, unless the user chose a number
+    or numpy is loaded already."""
     import os
 
     if "numpy" not in sys.modules and not any(name in os.environ for name in BLAS_THREADS):
