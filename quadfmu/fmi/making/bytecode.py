@@ -11,9 +11,11 @@ are not of its tag and compiles from source as before.
 The files are hash-based and checked (PEP 552): the interpreter compares a hash of the source
 beside it with the one recorded, so an unpacked source edited by hand is compiled again, and
 no file time is involved (unpacking sets none that could be trusted). They are compiled in a
-fresh interpreter (``-I``, a fixed hash seed) so that the bytes depend on the sources and the
-interpreter only, not on what the building process had imported: two builds of the same
-sources stay byte-identical (``tests/fmu/test_build.py``)."""
+fresh interpreter (no ``site``, no ``PYTHON*`` variable but a fixed hash seed, which ``-I``
+would ignore) so that the bytes depend on the sources and the interpreter only, not on what
+the building process had imported nor on the hash seed (3.11's marshal output does not
+depend on it; older versions' order of constant sets may): two builds of the same sources
+stay byte-identical (``tests/fmu/test_build.py``)."""
 
 from __future__ import annotations
 
@@ -65,7 +67,7 @@ def byte_code(entries: dict[str, bytes]) -> dict[str, bytes]:
     if todo:
         env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON")}
         env["PYTHONHASHSEED"] = "0"
-        proc = subprocess.run([sys.executable, "-I", "-c", _COMPILE], input=marshal.dumps(todo),
+        proc = subprocess.run([sys.executable, "-S", "-s", "-c", _COMPILE], input=marshal.dumps(todo),
                               capture_output=True, env=env, timeout=300)
         if proc.returncode != 0:
             last = proc.stderr.decode(errors="replace").strip().splitlines()[-3:]
