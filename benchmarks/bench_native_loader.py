@@ -9,9 +9,10 @@ and is measured in fresh processes, the trees in turn (the order alternating), `
 times (the best kept):
 
 * memory per instantiate/free cycle in a C host (``benchmarks/cycle_host.c``: 100 warm-up
-  cycles, then ``--cycles``; the growth of the resident set over them), the Wind FMU in FMI 2.0
-  and FMI 3.0 (target: at most 0.5 kB a cycle; PythonFMU's binary kept 5.2 kB, pythonfmu3's
-  0.95 kB), and the first instantiation's time in that host (Python found and started);
+  cycles, then ``--cycles``; the growth of the resident set over them, and over their second
+  half alone: what every cycle keeps, apart from what is taken once after the warm-up), the
+  Wind FMU in FMI 2.0 and FMI 3.0 (target: at most 0.5 kB a cycle; PythonFMU's binary kept
+  5.2 kB, pythonfmu3's 0.95 kB), and the first instantiation's time in that host (Python found and started);
 * the master's per-step cost on the stand (``simulate_system``, 2 s at 1 ms, Gauss-Seidel)
   and the first ``fmi2Instantiate`` in a Python host (FMPy), new against old;
 * foreign threads (issue 27): the plant, the controller and the wind stepped from the C host
@@ -182,6 +183,9 @@ def main() -> None:
     for key, label in (("fmi2", "FMI 2.0"), ("fmi3", "FMI 3.0")):
         row(f"memory per instantiate/free, C host, {label}", results["old"][key].get("kb_per_cycle"),
             results["new"][key].get("kb_per_cycle"), f"kB/cycle over {args.cycles} (target <= 0.5)")
+        late = args.cycles - args.cycles // 2
+        row("  of it kept by every cycle (the second half)", results["old"][key].get("kb_per_cycle_late"),
+            results["new"][key].get("kb_per_cycle_late"), f"kB/cycle, the last {late}")
         row(f"first instantiate, C host, {label}", results["old"][key].get("first_ms"),
             results["new"][key].get("first_ms"), "ms")
     row("master, stand, per step", results["old"]["master"]["step_us"], results["new"]["master"]["step_us"],
@@ -199,6 +203,9 @@ def main() -> None:
         for key in ("fmi2", "fmi3"):
             kb, ms = results[name][key].get("kb_per_cycle"), results[name][key].get("first_ms")
             keep(f"loader.cycle_kb.{key}.{name}", kb, f"{kb:.2f} kB" if kb is not None else "", "kB a cycle")
+            late = results[name][key].get("kb_per_cycle_late")
+            keep(f"loader.cycle_kb_late.{key}.{name}", late, f"{late:.2f} kB" if late is not None else "",
+                 "kB a cycle, the second half of the cycles")
             keep(f"loader.first_c_ms.{key}.{name}", ms, f"{ms:.0f}" if ms is not None else "", "ms")
         master = results[name]["master"]
         keep(f"loader.master_step_us.{name}", master["step_us"], f"{master['step_us']:.0f} µs", "µs a step")

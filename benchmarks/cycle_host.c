@@ -6,8 +6,11 @@
  *
  * Each cycle: instantiate, (FMI 2.0: setup,) enter and exit initialization, one step of 1 ms,
  * terminate, free.  After 100 warm-up cycles the resident set size is read from
- * /proc/self/statm; after <cycles> more it is read again.  Prints "first_ms <ms of the first
- * instantiation>" and "kb_per_cycle <growth / cycles, in kB>".  Exit 3 when a call fails.
+ * /proc/self/statm; halfway through <cycles> more, and after them, it is read again.  Prints
+ * "first_ms <ms of the first instantiation>", "kb_per_cycle <growth / cycles, in kB>" and
+ * "kb_per_cycle_late <the growth over the second half / its cycles>": memory kept by every
+ * cycle shows in both, memory taken once after the warm-up (allocator arenas, caches filled)
+ * in the first only.  Exit 3 when a call fails.
  *
  * Compile: cc -O2 -std=c99 -o cycle_host cycle_host.c -ldl
  */
@@ -82,10 +85,11 @@ int main(int argc, char** argv)
         (int (*)(void*, double, double, bool, bool*, bool*, bool*, double*))dlsym(lib, "fmi3DoStep");
     int (*terminate)(void*) = (int (*)(void*))dlsym(lib, v3 ? "fmi3Terminate" : "fmi2Terminate");
     void (*free_instance)(void*) = (void (*)(void*))dlsym(lib, v3 ? "fmi3FreeInstance" : "fmi2FreeInstance");
-    long before = 0;
+    long before = 0, middle = 0;
     double first = 0;
     for (int k = 0; k < 100 + cycles; ++k) {
         if (k == 100) before = rss_pages();
+        if (k == 100 + cycles / 2) middle = rss_pages();
         double t0 = now_ms();
         void* c = v3 ? inst3("c", guid, res, false, false, false, false, NULL, 0, NULL, (void*)logger3, NULL)
                      : inst2("c", 1, guid, res, &cb, 0, 0);
@@ -102,5 +106,7 @@ int main(int argc, char** argv)
     long after = rss_pages();
     printf("first_ms %.1f\n", first);
     printf("kb_per_cycle %.3f\n", (double)(after - before) * sysconf(_SC_PAGESIZE) / 1024.0 / cycles);
+    printf("kb_per_cycle_late %.3f\n",
+           (double)(after - middle) * sysconf(_SC_PAGESIZE) / 1024.0 / (cycles - cycles / 2));
     return 0;
 }
