@@ -7,16 +7,14 @@ applies one named parameter set (``init(parameter_set=...)``, the CLI's ``--para
 none without a name. The systems' sets are named after the system (``stand``, ``flight``), one
 name across the components. It is driven here through its Python API (its CSV writer keeps 6
 decimals), every Real output read after every step. Ecos leaves each SSP it unpacked in the
-temporary folder (``ecos_ssp_*``); the test removes them.
+temporary folder (``ecos_ssp_*``): each test gives it one of its own (``ecos_tmp``) and removes it.
 """
 
 from __future__ import annotations
 
 import ctypes
 import importlib.metadata
-import os
 import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -51,14 +49,15 @@ def _ecospy():
 
 
 @pytest.fixture
-def ecos_tmp():
-    """The temporary folder's entries Ecos adds during the test, removed afterwards."""
-    folder = Path(tempfile.gettempdir())
-    before = set(os.listdir(folder))
+def ecos_tmp(tmp_path, monkeypatch):
+    """A temporary folder of the test's own for Ecos (``TMPDIR``, which it reads when it unpacks),
+    removed afterwards with what Ecos left in it. Not the shared one: a test on another worker
+    would take this one's ``ecos_ssp_*`` for its own and remove it while this one runs."""
+    folder = tmp_path / "ecos-tmp"
+    folder.mkdir()
+    monkeypatch.setenv("TMPDIR", str(folder))
     yield folder
-    for name in set(os.listdir(folder)) - before:
-        if name.startswith("ecos_ssp_"):
-            shutil.rmtree(folder / name, ignore_errors=True)
+    shutil.rmtree(folder, ignore_errors=True)
 
 
 def run_ecos(ssp: Path, parameter_set: str | None, columns: list[str], steps: int) -> np.ndarray:
