@@ -450,23 +450,59 @@ def test_the_units_a_plant_declares_are_checked_and_the_missing_ones_named(built
     assert "declares no unit for 25 contract signal(s)" in unit_warning(theirs)
 
 
+def test_no_diagnosis_rerun_goes_on_past_its_deadline(built):
+    """The diagnosis's budget bounds its time, not only its forecast: a rerun still going at
+    the runner's deadline is stopped there (OutOfTimeError, nothing cached), none starts past it,
+    and the validation's own --run-timeout, when the shorter, still ends the validation."""
+    from quadfmu.fmi.running.master import RunTimeoutError
+    from quadfmu.studies.validate.runs import OutOfTimeError, Runner
+
+    plant = built.fmus["plant"]
+    base = val.plant_parameters(plant)
+    square = next(c for c in val.cases() if c.name == "flight_square")  # 18 s of closed-loop flight
+    runner = Runner(plant, plant, built.ssp, base, frozenset(), {})
+    runner.deadline = time.perf_counter() + 0.05  # less than the FMUs' instantiation alone
+    with pytest.raises(OutOfTimeError) as stopped:
+        runner.ref(square, {})
+    assert isinstance(stopped.value.__cause__, RunTimeoutError)  # stopped while it ran
+    assert runner.reference_runs == {} and runner.runs == 0 and runner.seconds == 0.0
+    with pytest.raises(OutOfTimeError) as refused:
+        runner.cand(square, {})
+    assert refused.value.__cause__ is None and runner.candidate_runs == {}  # not started
+
+    own = Runner(plant, plant, built.ssp, base, frozenset(), {}, val.Limits(10.0, 0.05))
+    own.deadline = time.perf_counter() + 600.0
+    with pytest.raises(RunTimeoutError, match=r"within 0.05 s \(--run-timeout\)"):
+        own.ref(square, {})
+
+
+def test_a_diagnosis_budget_of_nothing_leaves_each_failed_case_not_diagnosed(built, euler_plants):
+    with pytest.raises(ValueError, match="diagnosis_budget must be a finite number >= 0, got -1"):
+        val.validate(euler_plants["no_km_jp"], reference=built.fmus["plant"], ssp=built.ssp,
+                     diagnosis_budget=-1)
+    pitch = [c for c in val.cases() if c.name == "pitch_step"]
+    report, _ = val.validate(euler_plants["no_km_jp"], reference=built.fmus["plant"], ssp=built.ssp,
+                             suite=pitch, diagnosis_budget=0.0)
+    (failed,) = [c for c in report.cases if c.status == "fail"]
+    assert failed.diagnosis["verdict"] == "not diagnosed" and failed.diagnosis["tried"] == []
+    assert "budget (0x the suite's own time) was spent" in failed.diagnosis["text"]
+    assert report.timing["budget"] == 0.0
+
+
 @pytest.mark.slow
-def test_the_diagnosis_costs_at_most_twice_the_suite(built, euler_plants, capsys):
-    """The full suite on a plant lacking K_m and Jp (8 of 11 cases fail), with and without the
-    diagnosis, timed side by side: at most 3x in all."""
-    times = {}
-    for diagnosis in (False, True):
-        started = time.perf_counter()
-        report, _ = val.validate(euler_plants["no_km_jp"], reference=built.fmus["plant"], ssp=built.ssp,
-                                 diagnosis=diagnosis)
-        times[diagnosis] = time.perf_counter() - started
-        assert report.verdict == "FAILED" and len(report.failures) > 0
+def test_the_diagnosis_explains_each_failure_of_the_full_suite(built, euler_plants, capsys):
+    """The full suite on a plant lacking K_m and Jp: 8 of 11 cases fail, and the diagnosis
+    explains each, given the time (a budget of 10x: what the default of 2x allows on a busy
+    machine is benchmarks/bench_validate.py's figure, not a test's)."""
+    report, _ = val.validate(euler_plants["no_km_jp"], reference=built.fmus["plant"], ssp=built.ssp,
+                             diagnosis_budget=10.0)
+    assert report.verdict == "FAILED" and len(report.failures) > 0
     explained = [c.diagnosis["verdict"] for c in report.cases if c.status == "fail"]
     with capsys.disabled():
-        print(f"\nvalidate, full suite: {times[False]:.1f} s without the diagnosis, {times[True]:.1f} s "
-              f"with it ({times[True] / times[False]:.2f}x); verdicts {explained}")
-    assert times[True] <= 3.0 * times[False]
+        print(f"\nvalidate, full suite: {report.timing['suite_s']:.1f} s, the diagnosis "
+              f"{report.timing['diagnosis_s']:.1f} s; verdicts {explained}")
     assert explained.count("explained") == len(explained) == 8
+    assert report.timing["diagnosis_s"] <= 10.0 * report.timing["suite_s"] + 1.0
 
 
 def test_the_docs_list_the_cases_the_suite_runs():

@@ -162,12 +162,18 @@ class RunTimeoutError(SimulationError):
     ``--run-timeout``): the FMU hangs or is far slower than the limit allows. The command ends
     on it (exit 1); it is never a verdict on what the FMU computed."""
 
+    limit = ""
+    """Which limit expired: ``--step-timeout`` (one FMU call) or ``--run-timeout`` (the run)."""
+
 
 def expired_error(limit: str, seconds: float, text: str) -> RunTimeoutError:
     """The error of an expired limit; ``text`` says where the run was (:func:`where`)."""
     if limit == "--step-timeout":
-        return RunTimeoutError(f"{text}: the call did not return within {seconds:g} s ({limit})")
-    return RunTimeoutError(f"the run did not finish within {seconds:g} s ({limit}); it was in {text}")
+        err = RunTimeoutError(f"{text}: the call did not return within {seconds:g} s ({limit})")
+    else:
+        err = RunTimeoutError(f"the run did not finish within {seconds:g} s ({limit}); it was in {text}")
+    err.limit = limit
+    return err
 
 
 _WATCHED: dict[Any, tuple[str, str, str, str]] = {}

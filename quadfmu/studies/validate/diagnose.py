@@ -18,7 +18,7 @@ from quadfmu.studies.validate.model import (
     Tolerance,
 )
 from quadfmu.studies.validate.plan import Plan, same
-from quadfmu.studies.validate.runs import Runner
+from quadfmu.studies.validate.runs import OutOfTimeError, Runner
 
 
 def _effect_text(name: str, rows: tuple[Any, ...]) -> str:
@@ -32,10 +32,14 @@ class Diagnosis:
     :meth:`search` finds a set of effects that, switched off, makes the case agree (the
     effects the plant lacks first, then each other one); :meth:`narrow` drops from it every
     effect not needed; :meth:`result` says what was found. Each rerun is skipped when its
-    expected time (the case's own runs) would go past ``deadline``."""
+    expected time (the case's own runs) would go past ``deadline``, and stopped when it goes
+    past it all the same (the runner's :attr:`~Runner.deadline`). ``budget`` is the multiple
+    of the suite's time the deadline gives, for the texts."""
 
-    def __init__(self, case: Case, failed: CaseReport, plan: Plan, runner: Runner, tol: Tolerance) -> None:
+    def __init__(self, case: Case, failed: CaseReport, plan: Plan, runner: Runner, tol: Tolerance,
+                 budget: float = DIAGNOSIS_BUDGET) -> None:
         self.case, self.failed, self.plan, self.runner, self.tol = case, failed, plan, runner, tol
+        self.budget = budget
         self.groups = effects()
         ref_now = {**runner.base, **case.parameters, **plan.reference}
         cand_now = {**runner.base, **case.parameters, **plan.candidate}
@@ -66,9 +70,13 @@ class Diagnosis:
             self.out_of_time = True
             return None
         off = {r.name: r.off for e in effect_set for r in self.groups[e]}
-        ref = self.runner.ref(self.case, {**self.plan.reference, **off})
         cand_off = {k: v for k, v in off.items() if k not in self.runner.lacks}
-        cand = self.runner.cand(self.case, {**self.plan.candidate, **cand_off})
+        try:
+            ref = self.runner.ref(self.case, {**self.plan.reference, **off})
+            cand = self.runner.cand(self.case, {**self.plan.candidate, **cand_off})
+        except OutOfTimeError:
+            self.out_of_time = True
+            return None
         report, _ = compare_case(self.case, cand, ref, self.tol)
         self.tried.append((effect_set, report))
         self.runner.observe(time.perf_counter() - started, predicted)
@@ -133,7 +141,7 @@ class Diagnosis:
                     "tried": [list(s) for s, _ in self.tried], "text": text}
         if self.out_of_time:
             return {"verdict": "not diagnosed", "tried": [list(s) for s, _ in self.tried],
-                    "text": f"not diagnosed: the diagnosis's time budget ({DIAGNOSIS_BUDGET:g}x the "
+                    "text": f"not diagnosed: the diagnosis's time budget ({self.budget:g}x the "
                             "suite's own time) was spent"}
         last = self.tried[-1][1] if self.tried else self.failed
         first = last.first_difference() or self.failed.first_difference()
@@ -158,8 +166,12 @@ class Diagnosis:
         started = time.perf_counter()
         if started + self.runner.estimate(cost) > deadline:
             return result
-        coarse = compare_case(self.case, self.runner.cand(self.case, self.plan.candidate, 2 * STEP),
-                              self.runner.ref(self.case, self.plan.reference, 2 * STEP), self.tol)[0]
+        try:
+            coarse_cand = self.runner.cand(self.case, self.plan.candidate, 2 * STEP)
+            coarse_ref = self.runner.ref(self.case, self.plan.reference, 2 * STEP)
+        except OutOfTimeError:
+            return result
+        coarse = compare_case(self.case, coarse_cand, coarse_ref, self.tol)[0]
         self.runner.observe(time.perf_counter() - started, cost)
         if not coarse.signals:
             return result
@@ -179,16 +191,21 @@ class Diagnosis:
 
 
 def diagnose_all(pairs: list[tuple[Case, CaseReport, Plan]], runner: Runner, tol: Tolerance,
-                 deadline: float) -> None:
+                 deadline: float, budget: float = DIAGNOSIS_BUDGET) -> None:
     """The diagnosis of every failed case: first a set that explains each, then, cheapest
-    case first, the smallest such set; within ``deadline``."""
-    found = [Diagnosis(case, report, plan, runner, tol) for case, report, plan in pairs]
-    for d in found:
-        d.search(deadline)
-    results = {id(d): d.step_check(d.result(), deadline) for d in found}
-    for d in sorted(found, key=lambda d: d._cost(d.found or ())):
-        if d.found is not None:
-            d.narrow(deadline)
-            results[id(d)] = d.result()
+    case first, the smallest such set; within ``deadline`` (``time.perf_counter()``): no rerun
+    goes on past it. ``budget``: the multiple of the suite's time it gives, for the texts."""
+    found = [Diagnosis(case, report, plan, runner, tol, budget) for case, report, plan in pairs]
+    runner.deadline = deadline
+    try:
+        for d in found:
+            d.search(deadline)
+        results = {id(d): d.step_check(d.result(), deadline) for d in found}
+        for d in sorted(found, key=lambda d: d._cost(d.found or ())):
+            if d.found is not None:
+                d.narrow(deadline)
+                results[id(d)] = d.result()
+    finally:
+        runner.deadline = None
     for d in found:
         d.failed.diagnosis = results[id(d)]

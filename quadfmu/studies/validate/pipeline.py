@@ -34,18 +34,23 @@ def validate(candidate: str | Path, reference: str | Path | None = None,
              reference_runs: dict[str, Run] | None = None,
              force: bool = False, align: bool = False,
              parameters: Mapping[str, Mapping[str, Any]] | None = None,
-             diagnosis: bool = True, limits: Limits | None = None) -> tuple[ValidationReport, dict[str, Run]]:
+             diagnosis: bool = True, limits: Limits | None = None,
+             diagnosis_budget: float = DIAGNOSIS_BUDGET) -> tuple[ValidationReport, dict[str, Run]]:
     """Validate ``candidate`` against ``reference`` (default: our plant, built from the sources,
     and the SSP built with it). Returns the report and the reference's runs: pass them back
     as ``reference_runs`` to validate another plant without running the reference again.
 
     ``parameters`` is ``{"plant": {name: value}, "reference": {name: value}}`` (``--param``);
-    ``align`` as ``--align``; ``diagnosis=False`` skips the diagnosis of failed cases.
+    ``align`` as ``--align``; ``diagnosis=False`` skips the diagnosis of failed cases, and
+    ``diagnosis_budget`` is the multiple of the suite's own wall time it may spend (no rerun
+    goes on past it; :data:`DIAGNOSIS_BUDGET` by default).
     Writes ``report.md``, ``report.json`` and plots to ``output_dir`` when given (a folder
     owned file by file: :mod:`quadfmu.studies.outdir`; ``force`` as ``--force``). ``limits``
     bound each run's wall time (:class:`Limits`). A SIGINT or SIGTERM, wherever it lands (in
     the plant's own code too), ends it with :class:`~quadfmu.interrupt.Interrupted`: no
     verdict, nothing written."""
+    if not (diagnosis_budget >= 0 and diagnosis_budget != float("inf")):
+        raise ValueError(f"diagnosis_budget must be a finite number >= 0, got {diagnosis_budget!r}")
     made = output_dir is not None and not Path(output_dir).exists()
 
     def unmake(err: BaseException) -> None:
@@ -56,7 +61,7 @@ def validate(candidate: str | Path, reference: str | Path | None = None,
     with stop_on_signals(), on_hard_stop(unmake):
         try:
             return _validate(candidate, reference, ssp, output_dir, tolerance, suite, reference_runs, force,
-                             align, parameters, diagnosis, limits)
+                             align, parameters, diagnosis, limits, diagnosis_budget)
         except BaseException as err:
             unmake(err)
             raise
@@ -66,7 +71,7 @@ def _validate(candidate: str | Path, reference: str | Path | None, ssp: str | Pa
               output_dir: str | Path | None, tolerance: Tolerance | None, suite: list[Case] | None,
               reference_runs: dict[str, Run] | None, force: bool, align: bool,
               parameters: Mapping[str, Mapping[str, Any]] | None, diagnosis: bool,
-              limits: Limits | None) -> tuple[ValidationReport, dict[str, Run]]:
+              limits: Limits | None, budget: float) -> tuple[ValidationReport, dict[str, Run]]:
     called = time.perf_counter()
     given = check_inputs(reference, ssp, output_dir, force, parameters)
     tol = tolerance or Tolerance()
@@ -94,9 +99,10 @@ def _validate(candidate: str | Path, reference: str | Path | None, ssp: str | Pa
         suite_seconds = _suite_seconds(diag_started - called, runs, run_seconds)
         if diagnosis:
             diagnose_all(failed(suite, report.cases, plans), runner, tol,
-                         diag_started + DIAGNOSIS_BUDGET * suite_seconds)
+                         diag_started + budget * suite_seconds, budget)
         report.timing = {"suite_s": round(suite_seconds, 3),
-                         "diagnosis_s": round(time.perf_counter() - diag_started, 3)}
+                         "diagnosis_s": round(time.perf_counter() - diag_started, 3),
+                         "budget": budget}
     check("before the report was written")
     if output_dir is not None:
         write_report(report, plots, Path(output_dir), force)

@@ -116,7 +116,7 @@ def _timing_line(report: ValidationReport) -> str:
     suite, diag = report.timing.get("suite_s", 0.0), report.timing.get("diagnosis_s", 0.0)
     ratio = (suite + diag) / suite if suite > 0 else 1.0
     return (f"time: suite {suite:.1f} s, diagnosis {diag:.1f} s ({ratio:.2f}x the suite alone; "
-            f"budget {1 + DIAGNOSIS_BUDGET:g}x)")
+            f"budget {1 + report.timing.get('budget', DIAGNOSIS_BUDGET):g}x)")
 
 
 def _plot_case(case: CaseReport, data: Mapping[str, Any], path: Path, most: int = 6) -> Path:

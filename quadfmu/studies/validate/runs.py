@@ -74,8 +74,18 @@ def run_suite(fmu: str | Path, ssp: str | Path | None, suite: list[Case],
     return {c.name: run_case(c, fmu, ssp, base_parameters, lacks) for c in suite}
 
 
+class OutOfTimeError(Exception):
+    """A run of the :class:`Runner` would end, or was stopped, past its :attr:`Runner.deadline`."""
+
+
 class Runner:
-    """Runs of one case on either plant, cached: the reference's in ``reference_runs``."""
+    """Runs of one case on either plant, cached: the reference's in ``reference_runs``.
+
+    With a :attr:`deadline` (the diagnosis's budget), no run starts after it and none goes on
+    past it: the run's wall-time limit is the time left (or the validation's own
+    ``--run-timeout``, the shorter), and a run stopped by the time left raises
+    :class:`OutOfTimeError`, nothing cached; one stopped by the validation's own limits ends the
+    validation as any other run's."""
 
     def __init__(self, reference: Path | str, candidate: Path | str, ssp: Any, base: Mapping[str, Any],
                  lacks: frozenset[str], reference_runs: dict[str, Run], limits: Limits | None = None) -> None:
@@ -91,6 +101,8 @@ class Runner:
         the budget scales its predictions by the largest seen."""
         self.compare_s = 0.0
         """What one comparison of a case takes (the suite's mean), added to each prediction."""
+        self.deadline: float | None = None
+        """``time.perf_counter()`` past which no run goes on (None: only the ``limits``)."""
 
     def estimate(self, predicted: float) -> float:
         return predicted * self.slowdown + self.compare_s
@@ -111,11 +123,29 @@ class Runner:
                 extra: Mapping[str, Any], step: float) -> Run:
         key = _key(case, {k: v for k, v in extra.items() if k not in lacks}, step)
         if key not in runs:
-            run = run_case(case, fmu, self.ssp, self.base, lacks, extra, step, self.limits)
+            run = self._run(case, fmu, lacks, extra, step)
             runs[key] = run
             self.seconds += run.seconds
             self.runs += 1
         return runs[key]
+
+    def _run(self, case: Case, fmu: Path | str, lacks: frozenset[str], extra: Mapping[str, Any],
+             step: float) -> Run:
+        if self.deadline is None:
+            return run_case(case, fmu, self.ssp, self.base, lacks, extra, step, self.limits)
+        from quadfmu.fmi.running.master import RunTimeoutError
+
+        left = self.deadline - time.perf_counter()
+        if left <= 0:
+            raise OutOfTimeError(case.name)
+        own = self.limits.run_timeout
+        limits = Limits(self.limits.step_timeout, left if own is None else min(own, left))
+        try:
+            return run_case(case, fmu, self.ssp, self.base, lacks, extra, step, limits)
+        except RunTimeoutError as err:
+            if err.limit == "--run-timeout" and (own is None or left < own):
+                raise OutOfTimeError(case.name) from err
+            raise
 
 
 def run_planned(suite: list[Case], plans: Mapping[str, Plan], runner: Runner) -> dict[str, tuple[Run, Run]]:
