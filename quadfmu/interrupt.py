@@ -230,18 +230,26 @@ def _hard_stop(err: BaseException, code: int) -> None:
 @contextmanager
 def watched(where: Callable[[Any], Spot | None], step_timeout: float | None = None,
             run_timeout: float | None = None,
-            expired_error: Callable[[str, float, str], BaseException] | None = None
-            ) -> Iterator[list[BaseException | None]]:
+            expired_error: Callable[[str, float, str], BaseException] | None = None,
+            stop_at: float | None = None) -> Iterator[list[BaseException | None]]:
     """A watchdog beside the block (see the module docstring). ``where(frame)`` says where the
     run is from the innermost frame of the block's thread (None: not in an FMU call).
     ``expired_error(limit_name, seconds, spot_text)`` makes the error of an expired limit.
     Yields the run's flag: ``[None]``, or the error the loop must raise at its next
-    communication point. Without limits and outside the main thread it watches nothing."""
+    communication point. Without limits and outside the main thread it watches nothing.
+
+    ``stop_at`` (a ``time.monotonic()``) is a caller's own end of the run (limit name
+    ``stop_at``): past it the flag is set as for ``run_timeout``, but it never ends the
+    process; a call that then does not return is still ended by ``step_timeout``."""
     flag: list[BaseException | None] = [None]
     limits = [x for x in (step_timeout, run_timeout) if x is not None]
     for x in limits:
         if not (x > 0 and x == x):
             raise ValueError(f"a time limit must be a number of seconds > 0, got {x!r}")
+    if stop_at is not None:
+        if not (stop_at == stop_at and abs(stop_at) != float("inf")):
+            raise ValueError(f"stop_at must be a finite time.monotonic(), got {stop_at!r}")
+        limits.append(stop_at)
     main = threading.current_thread() is threading.main_thread()
     if not limits and not (main and ENDING_PROCESS[0]):
         yield flag
@@ -271,6 +279,7 @@ def watched(where: Callable[[Any], Spot | None], step_timeout: float | None = No
         last_key, since = None, started
         ending_at: float | None = None
         ending: tuple[BaseException, int] | None = None
+        soft = False  # the flag holds stop_at's error, which a limit may still replace
         while not done.is_set():
             if wake >= 0:
                 try:
@@ -297,7 +306,7 @@ def watched(where: Callable[[Any], Spot | None], step_timeout: float | None = No
             here = spot()
             if here is not None and here[0] != last_key:
                 last_key, since = here[0], now
-            if flag[0] is None:
+            if flag[0] is None or soft:
                 err = None
                 if run_timeout is not None and now - started > run_timeout:
                     text = here[1] if here is not None else "the run"
@@ -305,9 +314,12 @@ def watched(where: Callable[[Any], Spot | None], step_timeout: float | None = No
                 elif step_timeout is not None and here is not None and now - since > step_timeout:
                     err = make("--step-timeout", step_timeout, here[1])
                 if err is not None:
-                    flag[0] = err
+                    flag[0], soft = err, False
                     if main and ENDING_PROCESS[0] and ending is None:
                         ending, ending_at = (err, 1), now + GRACE
+                elif flag[0] is None and stop_at is not None and now >= stop_at:
+                    text = here[1] if here is not None else "the run"
+                    flag[0], soft = make("stop_at", stop_at - started, text), True
             if ending is not None and ending_at is not None and now >= ending_at and not done.is_set():
                 _hard_stop(*ending)
 

@@ -465,6 +465,7 @@ def test_no_diagnosis_rerun_goes_on_past_its_deadline(built):
     with pytest.raises(OutOfTimeError) as stopped:
         runner.ref(square, {})
     assert isinstance(stopped.value.__cause__, RunTimeoutError)  # stopped while it ran
+    assert stopped.value.__cause__.limit == "stop_at"  # at its next step: the process goes on
     assert runner.reference_runs == {} and runner.runs == 0 and runner.seconds == 0.0
     with pytest.raises(OutOfTimeError) as refused:
         runner.cand(square, {})

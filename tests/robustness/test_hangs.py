@@ -11,6 +11,7 @@ hang cannot hang itself.
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -88,6 +89,33 @@ def test_a_plant_that_never_returns_from_do_step_is_named_after_the_step_timeout
     rows, reason = rows_of(tmp_path / "r.partial.csv")
     assert rows == 51 and "--step-timeout" in reason  # t = 0 ... 0.05: everything computed is kept
     assert not (tmp_path / "r.csv").exists()
+
+
+WATCHED_CALL = """
+import sys, time
+from quadfmu import interrupt
+interrupt.ENDING_PROCESS[0] = True  # as in the quadfmu command
+limit = {"stop_at": time.monotonic() + 0.2} if sys.argv[1] == "stop_at" else {"run_timeout": 0.2}
+with interrupt.watched(lambda frame: ("call", "a call of 3 s"), **limit) as flag:
+    time.sleep(3.0)  # one call that returns long after the limit and its grace
+print(f"alive: {flag[0]}")
+"""
+"""A run inside one call of 3 s, watched as in the command, with a limit of 0.2 s."""
+
+
+@pytest.mark.parametrize("limit, code", [("stop_at", 0), ("run_timeout", 1)])
+def test_a_callers_own_stop_at_never_ends_the_process_as_a_time_limit_does(limit, code):
+    """The diagnosis's budget (``stop_at``) stops a slow plant's run at its next communication
+    point; a time limit ends the command once the call outlasts the grace (a hung plant)."""
+    proc = subprocess.run([sys.executable, "-c", WATCHED_CALL, limit], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == code, proc.stderr
+    if limit == "stop_at":
+        assert re.fullmatch(r"alive: a call of 3 s: did not return within 0\.\d+ s \(stop_at\)",
+                            proc.stdout.strip()), proc.stdout
+    else:
+        assert "alive" not in proc.stdout
+        assert "error: a call of 3 s: did not return within 0.2 s (--run-timeout)" in proc.stderr
 
 
 def test_a_run_timeout_names_where_the_run_was(built, bad_plants, tmp_path):

@@ -76,7 +76,7 @@ def simulate_system(ssp: str | Path, stop_time: float | None = None, step: float
                     start_time: float | None = None, strict: bool = False,
                     recorder: Recorder | None = None, quiet_skips: bool = False,
                     step_timeout: float | None = None, run_timeout: float | None = None,
-                    messages_file: str | Path | None = None) -> Result | None:
+                    messages_file: str | Path | None = None, stop_at: float | None = None) -> Result | None:
     """Run the system of an SSP and return the recorded outputs (see the module docstring).
 
     ``parameters`` are overrides ``{"controller.rho": "10", ...}`` applied after the .ssv
@@ -93,8 +93,10 @@ def simulate_system(ssp: str | Path, stop_time: float | None = None, step: float
     it once itself).
     ``step_timeout`` and ``run_timeout`` (s, wall time) bound one FMU call and the whole run:
     past either the run stops with :class:`RunTimeoutError` naming the component, the call and
-    the time (:func:`quadfmu.interrupt.watched`). The FMUs' messages are kept in a
-    :class:`~quadfmu.fmi.running.instance.MessageLog` (bounded; every one also to ``messages_file``)."""
+    the time (:func:`quadfmu.interrupt.watched`); ``stop_at`` (a ``time.monotonic()``) stops it
+    the same way at an end of the caller's own, never ending the process. The FMUs' messages
+    are kept in a :class:`~quadfmu.fmi.running.instance.MessageLog` (bounded; every one also to
+    ``messages_file``)."""
     _check_request(algorithm, record_every)
     messages = MessageLog(messages_file)
 
@@ -136,7 +138,7 @@ def simulate_system(ssp: str | Path, stop_time: float | None = None, step: float
         recorder.start(columns, meta, _signals(recorded))
         folders = [system.workdir] + [c.unzipdir for c in components]
         with hard_stop(recorder, folders), \
-                watched(where, step_timeout, run_timeout, expired_error) as expired:
+                watched(where, step_timeout, run_timeout, expired_error, stop_at) as expired:
             order = _start(system, components, values, t0, messages, None, Component.instantiate)
             recorder.record(t0, [c.out_vals[i] for c, i in recorded])
             _loop(order, recorded, recorder.record, t0, h, n_steps, algorithm == "jacobi",
@@ -163,13 +165,17 @@ class RunTimeoutError(SimulationError):
     on it (exit 1); it is never a verdict on what the FMU computed."""
 
     limit = ""
-    """Which limit expired: ``--step-timeout`` (one FMU call) or ``--run-timeout`` (the run)."""
+    """Which limit expired: ``--step-timeout`` (one FMU call), ``--run-timeout`` (the run) or
+    ``stop_at`` (the caller's own end of the run)."""
 
 
 def expired_error(limit: str, seconds: float, text: str) -> RunTimeoutError:
     """The error of an expired limit; ``text`` says where the run was (:func:`where`)."""
     if limit == "--step-timeout":
         err = RunTimeoutError(f"{text}: the call did not return within {seconds:g} s ({limit})")
+    elif limit == "stop_at":
+        err = RunTimeoutError(f"the run was stopped at the end its caller set, {seconds:.3g} s after "
+                              f"it started; it was in {text}")
     else:
         err = RunTimeoutError(f"the run did not finish within {seconds:g} s ({limit}); it was in {text}")
     err.limit = limit
@@ -612,15 +618,15 @@ def simulate_open_loop(fmu: str | Path, inputs: Callable[[float], Mapping[str, f
                        start_time: float = 0.0, skip_missing_parameters: bool = False,
                        logger: Callable[[Message], None] | None = None,
                        recorder: Recorder | None = None, step_timeout: float | None = None,
-                       run_timeout: float | None = None) -> Result | None:
+                       run_timeout: float | None = None, stop_at: float | None = None) -> Result | None:
     """Run one FMU with its inputs given by ``inputs(t) -> {name: value}``, sampled at each
     communication point t_k and held over the step (the master's semantics).
 
     Columns are ``<name>.<output>`` for every Real output (or those in ``record``).
     ``parameters`` maps variable names (no component prefix) to values; with
     ``skip_missing_parameters`` names the FMU lacks are skipped and listed in
-    ``result.meta["skipped_parameters"]``, otherwise refused. A SIGINT or SIGTERM and the
-    time limits act as in :func:`simulate_system`."""
+    ``result.meta["skipped_parameters"]``, otherwise refused. A SIGINT or SIGTERM, the
+    time limits and ``stop_at`` act as in :func:`simulate_system`."""
     from quadfmu.engine import step_count
 
     n_steps = step_count(start_time, stop_time, step)
@@ -673,7 +679,7 @@ def simulate_open_loop(fmu: str | Path, inputs: Callable[[float], Mapping[str, f
                        {f"{name}.{o}": (comp.var[o].unit or "", comp.var[o].description or "")
                         for o in outs})
         with hard_stop(recorder, [workdir]), \
-                watched(where, step_timeout, run_timeout, expired_error) as expired:
+                watched(where, step_timeout, run_timeout, expired_error, stop_at) as expired:
             _open_loop(comp, inputs, in_names, first, values, recorder.record, start_time, step, n_steps,
                        messages, expired)
         recorder.finish()

@@ -18,11 +18,13 @@ from quadfmu.studies.validate.plan import Plan
 def run_case(case: Case, fmu: str | Path, ssp: str | Path | None,
              base_parameters: Mapping[str, Any], lacks: frozenset[str] = frozenset(),
              extra: Mapping[str, Any] | None = None, step: float = STEP,
-             limits: Limits | None = None) -> Run:
+             limits: Limits | None = None, stop_at: float | None = None) -> Run:
     """Run one case on one plant FMU: our parameters ``base_parameters``, the case's settings
     and ``extra`` (plant parameters), each left out where the FMU ``lacks`` it. A run past
     its time ``limits`` ends the validation (:class:`~quadfmu.fmi.running.master.RunTimeoutError`),
-    and so does an interrupt: neither is a verdict on the plant."""
+    and so does an interrupt: neither is a verdict on the plant. ``stop_at`` (a
+    ``time.monotonic()``): the run stops there with a ``RunTimeoutError`` of limit ``stop_at``
+    (the diagnosis's budget), which never ends the process."""
     from quadfmu.fmi.running.instance import MessageLog
     from quadfmu.fmi.running.master import RunTimeoutError, simulate_open_loop, simulate_system
     from quadfmu.models.errors import QuadFmuError
@@ -42,14 +44,15 @@ def run_case(case: Case, fmu: str | Path, ssp: str | Path | None,
                                      step=step, plant_fmu=fmu, parameters=overrides,
                                      record=[f"plant.{s}" for s in SIGNALS],
                                      logger=messages.append, quiet_skips=True,
-                                     step_timeout=limits.step_timeout, run_timeout=limits.run_timeout)
+                                     step_timeout=limits.step_timeout, run_timeout=limits.run_timeout,
+                                     stop_at=stop_at)
         else:
             params = {k: v for k, v in {**base_parameters, **case.parameters, **extra}.items()
                       if k not in lacks}
             result = simulate_open_loop(fmu, case.inputs, case.stop_time, step, parameters=params,
                                         record=list(SIGNALS), skip_missing_parameters=True,
                                         logger=messages.append, step_timeout=limits.step_timeout,
-                                        run_timeout=limits.run_timeout)
+                                        run_timeout=limits.run_timeout, stop_at=stop_at)
     except RunTimeoutError:
         raise
     except QuadFmuError as err:
@@ -82,10 +85,10 @@ class Runner:
     """Runs of one case on either plant, cached: the reference's in ``reference_runs``.
 
     With a :attr:`deadline` (the diagnosis's budget), no run starts after it and none goes on
-    past it: the run's wall-time limit is the time left (or the validation's own
-    ``--run-timeout``, the shorter), and a run stopped by the time left raises
-    :class:`OutOfTimeError`, nothing cached; one stopped by the validation's own limits ends the
-    validation as any other run's."""
+    past it: a run still going then is stopped at its next communication point and raises
+    :class:`OutOfTimeError`, nothing cached (it never ends the process, as the validation's
+    own limits do in the command: a slow plant is not a hung one); the validation's
+    ``limits`` still hold, and end it as any other run's."""
 
     def __init__(self, reference: Path | str, candidate: Path | str, ssp: Any, base: Mapping[str, Any],
                  lacks: frozenset[str], reference_runs: dict[str, Run], limits: Limits | None = None) -> None:
@@ -138,12 +141,11 @@ class Runner:
         left = self.deadline - time.perf_counter()
         if left <= 0:
             raise OutOfTimeError(case.name)
-        own = self.limits.run_timeout
-        limits = Limits(self.limits.step_timeout, left if own is None else min(own, left))
         try:
-            return run_case(case, fmu, self.ssp, self.base, lacks, extra, step, limits)
+            return run_case(case, fmu, self.ssp, self.base, lacks, extra, step, self.limits,
+                            stop_at=time.monotonic() + left)
         except RunTimeoutError as err:
-            if err.limit == "--run-timeout" and (own is None or left < own):
+            if err.limit == "stop_at":
                 raise OutOfTimeError(case.name) from err
             raise
 
