@@ -94,6 +94,31 @@ def test_build_metadata(fmu_dirs):
         assert f"variant: {variant})" in md_v.description
 
 
+AFTER_A_RUN = """
+import sys, zipfile
+from pathlib import Path
+import fmpy
+sys.path.insert(0, sys.argv[1])
+from build import build_euler_plant
+fmpy.simulate_fmu(sys.argv[2], stop_time=0.002, output_interval=0.001)  # in process: PythonFMU's
+print(sys.modules["pythonfmu"].__file__)                                # copy from its resources/
+fmu = build_euler_plant(Path(sys.argv[3]), label="after_a_run", before_step="        pass\\n")
+print(" ".join(n for n in zipfile.ZipFile(fmu).namelist() if n.startswith("binaries/linux64/")))
+"""
+
+
+def test_a_plant_built_after_an_fmu_ran_in_the_process_has_its_binary(fmu_dirs, tmp_path):
+    """FMPy runs a PythonFMU FMU in the host's interpreter, which then holds the FMU's bundled
+    copy of PythonFMU (no binaries) as ``pythonfmu``; the builder must not build with it."""
+    proc = subprocess.run([sys.executable, "-c", AFTER_A_RUN, str(HERE / "thirdparty"),
+                           str(fmu_dirs["correct"][0]), str(tmp_path)], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    copy, binaries = proc.stdout.splitlines()[-2:]
+    assert "resources" in Path(copy).parts  # the situation the test is about
+    assert binaries == "binaries/linux64/EulerPlant.so"
+
+
 def test_stand_pitch_nose_up_initial_acceleration_and_yaw_sign(fmu_dirs):
     outs = ["phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot", "p", "q", "r",
             "x", "y", "z", "vx", "vy", "vz"]
