@@ -95,18 +95,21 @@ WATCHED_CALL = """
 import sys, time
 from quadfmu import interrupt
 interrupt.ENDING_PROCESS[0] = True  # as in the quadfmu command
-limit = {"stop_at": time.monotonic() + 0.2} if sys.argv[1] == "stop_at" else {"run_timeout": 0.2}
-with interrupt.watched(lambda frame: ("call", "a call of 3 s"), **limit) as flag:
+limits = {"stop_at": {"stop_at": time.monotonic() + 0.2}, "run_timeout": {"run_timeout": 0.2},
+          "both": {"stop_at": time.monotonic() + 0.2, "step_timeout": 0.5}}[sys.argv[1]]
+with interrupt.watched(lambda frame: ("call", "a call of 3 s"), **limits) as flag:
     time.sleep(3.0)  # one call that returns long after the limit and its grace
 print(f"alive: {flag[0]}")
 """
-"""A run inside one call of 3 s, watched as in the command, with a limit of 0.2 s."""
+"""A run inside one call of 3 s, watched as in the command: a stop at 0.2 s, a run limit of
+0.2 s, or the stop with a step limit of 0.5 s."""
 
 
-@pytest.mark.parametrize("limit, code", [("stop_at", 0), ("run_timeout", 1)])
+@pytest.mark.parametrize("limit, code", [("stop_at", 0), ("run_timeout", 1), ("both", 1)])
 def test_a_callers_own_stop_at_never_ends_the_process_as_a_time_limit_does(limit, code):
     """The diagnosis's budget (``stop_at``) stops a slow plant's run at its next communication
-    point; a time limit ends the command once the call outlasts the grace (a hung plant)."""
+    point; a time limit ends the command once the call outlasts the grace (a hung plant), the
+    step limit too when the call goes on after the stop."""
     proc = subprocess.run([sys.executable, "-c", WATCHED_CALL, limit], capture_output=True, text=True,
                           timeout=60)
     assert proc.returncode == code, proc.stderr
@@ -115,7 +118,8 @@ def test_a_callers_own_stop_at_never_ends_the_process_as_a_time_limit_does(limit
                             proc.stdout.strip()), proc.stdout
     else:
         assert "alive" not in proc.stdout
-        assert "error: a call of 3 s: did not return within 0.2 s (--run-timeout)" in proc.stderr
+        limit = "0.2 s (--run-timeout)" if limit == "run_timeout" else "0.5 s (--step-timeout)"
+        assert f"error: a call of 3 s: did not return within {limit}" in proc.stderr
 
 
 def test_a_run_timeout_names_where_the_run_was(built, bad_plants, tmp_path):
