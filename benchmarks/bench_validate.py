@@ -61,11 +61,12 @@ def main(argv: list[str] | None = None) -> int:
                       f"diagnosis {report.timing['diagnosis_s']:.1f} s)  {' '.join(verdicts)}", flush=True)
                 if label not in best or took < best[label][0]:
                     best[label] = (took, report.timing, verdicts)
-    (without, _, failed), (with_, timing, verdicts) = best["without"], best["with"]
+    (without, _, _), (with_, timing, verdicts) = best["without"], best["with"]
     explained = verdicts.count("explained")
     ratio = with_ / without
-    load = load_text()
-    print(f"\nfull suite, {len(failed)} failed cases; best of {args.repeat}; load {load}")
+    avg = os.getloadavg()
+    load = load_text(avg)
+    print(f"\nfull suite, {len(verdicts)} failed cases; best of {args.repeat}; load {load}")
     print(f"  without the diagnosis {without:.1f} s; with it {with_:.1f} s: {ratio:.2f}x "
           f"(budget {1 + val.DIAGNOSIS_BUDGET:g}x)")
     print(f"  within that call: suite {timing['suite_s']:.1f} s, diagnosis {timing['diagnosis_s']:.1f} s "
@@ -78,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
                 "validate.with": (with_, f"{with_:.1f} s", "s"),
                 "validate.ratio": (ratio, f"{ratio:.2f}x", "with/without"),
                 "validate.explained": (explained, f"{explained} of {len(verdicts)}", "cases"),
-                "validate.load": (os.getloadavg()[0], load, "load average")},
+                "validate.load": (avg[0], load, "load average")},
                "benchmarks/bench_validate.py")
     return 0
 
