@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import shutil
 import subprocess
+import warnings
 import zipfile
 from pathlib import Path
 
@@ -129,10 +130,26 @@ def unzipped(built, tmp_path_factory):
 def host(wine, tools, unzipped, model="QuadrotorPlant", dll=None, env=None, preload=None):
     binary = unzipped / model / "binaries" / "win64" / (dll or f"{model}.dll")
     first = ["--preload", preload] if preload else []
-    proc = wine.run(str(tools / "fmi2_host_win.exe"), *first, windows_path(binary), "{guid}",
+    return run_host(wine, tools / "fmi2_host_win.exe", *first, windows_path(binary), "{guid}",
                     "file:///" + windows_path(unzipped / model / "resources").replace("\\", "/"), env=env)
-    assert proc.returncode >= 0, f"killed by signal {-proc.returncode}: {proc.stderr}"
-    return proc
+
+
+def run_host(wine, program: Path, *args: str, env=None) -> subprocess.CompletedProcess:
+    """One of the win64 hosts under Wine. Each prints "<name> started" first, before it loads
+    any DLL. Without that line Wine never ran the program (seen once on a loaded CI machine: an
+    empty output), which is no answer of the loader's: it is tried again, twice at most, with a
+    warning. A program that started is never rerun, whatever it printed or however it ended."""
+    failed = []
+    for _ in range(3):
+        proc = wine.run(str(program), *args, env=env)
+        assert proc.returncode >= 0, f"killed by signal {-proc.returncode}: {proc.stderr}"
+        if proc.stdout.startswith(f"{program.stem} started"):
+            if failed:
+                warnings.warn(f"Wine did not run {program.name} at first ({'; '.join(failed)})", stacklevel=2)
+            return proc
+        failed.append(f"exit status {proc.returncode:#x}, output {proc.stdout[:200]!r}, "
+                      f"errors {proc.stderr.strip()[-300:]!r}")
+    pytest.fail(f"Wine never ran {program.name}, in 3 tries: " + "; ".join(failed))
 
 
 def install_fake(wine, tools, version: str, folder: str, dll: str, stdlib: bool = True) -> None:
@@ -297,10 +314,8 @@ def unzipped3(built3, tmp_path_factory):
 
 def host3(wine, tools, unzipped3, model="QuadrotorPlant", dll=None):
     binary = unzipped3 / model / "binaries" / WIN64.name / (dll or f"{model}.dll")
-    proc = wine.run(str(tools / "fmi3_host_win.exe"), windows_path(binary), "{token}",
+    return run_host(wine, tools / "fmi3_host_win.exe", windows_path(binary), "{token}",
                     windows_path(unzipped3 / model / "resources") + "\\")
-    assert proc.returncode >= 0, f"killed by signal {-proc.returncode}: {proc.stderr}"
-    return proc
 
 
 @pytest.mark.parametrize("model", list(ALL_FMUS.values()))

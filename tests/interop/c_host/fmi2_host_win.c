@@ -3,6 +3,7 @@
  *
  *   fmi2_host_win.exe [--preload <python.dll>] <binary.dll> <guid> <resource_uri> [<stop_time> <step>]
  *
+ * First "fmi2_host_win started", flushed (a Wine that never ran the program prints nothing).
  * 0. with --preload: LoadLibraryA(<python.dll>) first, as a Python host has its Python loaded
  *    (exit 2 if that fails);
  * 1. LoadLibraryW(<binary.dll>) (exit 2 if it fails, with the Windows error);
@@ -77,6 +78,9 @@ static void step_finished(fmi2ComponentEnvironment env, fmi2Status s) { (void)en
 int main(int argc, char** argv)
 {
     SetErrorMode(SEM_FAILCRITICALERRORS | SEM_NOOPENFILEERRORBOX);
+    /* first, before any DLL is loaded: an output without it means the program never ran */
+    printf("fmi2_host_win started\n");
+    fflush(stdout);
     if (argc > 2 && strcmp(argv[1], "--preload") == 0) {
         if (!LoadLibraryA(argv[2])) {
             printf("LoadLibrary(%s) failed: Windows error %lu\n", argv[2], (unsigned long)GetLastError());

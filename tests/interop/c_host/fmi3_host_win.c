@@ -4,6 +4,7 @@
  *
  *   fmi3_host_win.exe <binary.dll> <instantiation_token> <resource_path>
  *
+ * First "fmi3_host_win started", flushed (a Wine that never ran the program prints nothing).
  * 1. LoadLibraryA(<binary.dll>) (exit 2 if it fails, with the Windows error);
  * 2. GetProcAddress of the 75 functions of FMI 3.0 (fmi3FunctionTypes.h) and
  *    finalizePythonInterpreter (exit 4 naming every one that is missing);
@@ -79,6 +80,9 @@ static FARPROC find(FARPROC* f, const char* name)
 int main(int argc, char** argv)
 {
     SetErrorMode(SEM_FAILCRITICALERRORS | SEM_NOOPENFILEERRORBOX);
+    /* first, before any DLL is loaded: an output without it means the program never ran */
+    printf("fmi3_host_win started\n");
+    fflush(stdout);
     if (argc != 4) {
         fprintf(stderr, "usage: %s <binary.dll> <instantiation_token> <resource_path>\n", argv[0]);
         return 1;
